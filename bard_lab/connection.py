@@ -1,0 +1,35 @@
+"""``connect()``: one call for every kind of robot, like pyserial's ``serial_for_url``.
+
+Example:
+    >>> import bard_lab
+    >>> robot = bard_lab.connect("sim", seed=1, start=(101, "cw"))   # in-process simulator
+    >>> robot.close()
+
+``connect("/dev/ttyUSB0")``, ``connect("COM3")``, ``connect("socket://127.0.0.1:4000")`` and
+``connect("loop://")`` all open a serial Khepera client (:class:`bard_lab.KRobot`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .robot import Robot
+
+
+def connect(target: str = "sim", **options: Any) -> Robot:
+    """Open a robot. ``"sim"`` is the in-process simulator; anything else is a serial port
+    or pyserial URL for a real or virtual Khepera.
+
+    Simulator options: ``world`` (name, path or World), ``seed``, ``noise``,
+    ``pose=(x_mm, y_mm, heading_deg)`` or ``start=(office, "cw"|"ccw")``, ``baud``.
+    Serial options: ``baud``, ``timeout_s``, ``log`` (see :class:`bard_lab.KRobot`).
+    """
+    if not isinstance(target, str) or not target:
+        raise ValueError(f"connect() needs 'sim' or a serial port/URL, got {target!r}")
+    if target == "sim":
+        from .sim.robot import SimRobot
+
+        return SimRobot(**options)
+    from .serial_robot import KRobot
+
+    return KRobot(target, **options)

@@ -1,0 +1,1 @@
+"""The simulated BARD world: world files, pymunk physics, IR model, SimRobot."""
