@@ -36,8 +36,10 @@ def build_parser() -> argparse.ArgumentParser:
     for name, module_name in COMMANDS.items():
         try:
             module = import_module(module_name)
-        except ImportError as exc:
-            # A command whose module is missing still shows up, and says why it cannot run.
+        except ModuleNotFoundError as exc:
+            if exc.name != module_name:
+                raise  # a real bug inside the command, not a missing command
+            # A command whose module is not installed still shows up, and says so.
             p = sub.add_parser(name, help=f"(unavailable: {exc})")
             p.set_defaults(_unavailable=f"bard-lab {name} is unavailable: {exc}")
             continue
