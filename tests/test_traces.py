@@ -1,0 +1,391 @@
+"""The trace format, the recorder and the loader (fake robots), and the shipped traces."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bard_lab import khepera
+from bard_lab.robot import Robot
+from bard_lab.traces import (
+    BASE_COLUMNS,
+    FORMAT_VERSION,
+    Recorder,
+    Trace,
+    TraceError,
+    TraceWriter,
+    load_trace,
+    read_metadata,
+)
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+@dataclass
+class FakeTruth:
+    x_mm: float
+    y_mm: float
+    heading_deg: float
+    left: str
+    right: str
+    office: int | None
+    contact: bool
+
+
+class FakeRobot(Robot):
+    """A deterministic robot: time advances by sleep(); proximity is a function of time; the
+    encoders integrate the commanded speeds (1 unit = 1 pulse per 10 ms)."""
+
+    def __init__(self, fail_after: int | None = None) -> None:
+        self._t = 0.0
+        self._speed = (0, 0)
+        self._counts = [0, 0]
+        self.reads = 0
+        self.fail_after = fail_after
+        self.commands: list[tuple[int, int]] = []
+        super().__init__()
+
+    def _set_speed(self, left: int, right: int) -> None:
+        self._speed = (left, right)
+        self.commands.append((left, right))
+
+    def proximity(self) -> list[int]:
+        self.reads += 1
+        if self.fail_after is not None and self.reads > self.fail_after:
+            raise OSError("robot unplugged")
+        k = round(self._t * 100)
+        return [(k * (i + 1)) % 1024 for i in range(8)]
+
+    def ambient(self) -> list[int]:
+        return [500 - i for i in range(8)]
+
+    def wheel_counts(self) -> tuple[int, int]:
+        return tuple(self._counts)  # type: ignore[return-value]
+
+    def reset_wheel_counts(self) -> None:
+        self._counts = [0, 0]
+
+    def wheel_speeds(self) -> tuple[int, int]:
+        return self._speed
+
+    def _led(self, index: int, on: bool) -> None:
+        pass
+
+    def version(self) -> tuple[str, str]:
+        return ("5.02", "5.01")
+
+    def sleep(self, seconds: float) -> None:
+        steps = round(seconds * 100)
+        self._counts[0] += self._speed[0] * steps
+        self._counts[1] += self._speed[1] * steps
+        self._t += seconds
+
+    @property
+    def time(self) -> float:
+        return self._t
+
+    def _close(self) -> None:
+        pass
+
+
+class FakeSimRobot(FakeRobot):
+    """A fake robot with simulator ground truth: a door on the right from t = 0.1 to 0.2 s."""
+
+    seed = 7
+    baud = 9600
+
+    def version(self) -> tuple[str, str]:
+        return khepera.VIRTUAL_VERSION
+
+    def truth(self) -> FakeTruth:
+        right = "door:101" if 0.1 <= self._t < 0.2 - 1e-9 else "wall"
+        return FakeTruth(self._t * 10, -self._t, 90.0, "none", right, None, False)
+
+
+def drive(robot: Robot, steps: int, speed: tuple[int, int] = (5, 5)) -> None:
+    for _ in range(steps):
+        robot.proximity()
+        robot.set_speed(*speed)
+        robot.sleep(0.02)
+
+
+# ---- round trip ------------------------------------------------------------------------------
+def test_round_trip_real_robot_has_no_truth(tmp_path: Path) -> None:
+    path = tmp_path / "real.csv"
+    with FakeRobot() as robot, Recorder(robot, path, ambient=True, meta={"seed": None}) as rec:
+        drive(rec.robot, 25)
+    trace = load_trace(path)
+    assert len(trace) == 25 and trace.complete and trace.end == {"samples": 25,
+                                                                  "status": "complete"}
+    assert not trace.has_truth and trace.has_ambient
+    assert trace.meta["robot"] == "Khepera, BIOS 5.02, protocol 5.01"
+    assert trace.meta["robot_version"] == ["5.02", "5.01"]
+    assert trace.meta["versions"]["bard_lab"]
+    assert set(trace.meta["units"]) == set(trace.column_order)
+    # the rows are what the robot saw and did, in order
+    np.testing.assert_allclose(trace.t_s, np.arange(25) * 0.02, atol=1e-9)
+    k = np.round(trace.t_s * 100).astype(int)
+    assert (trace.proximity == (k[:, None] * np.arange(1, 9)) % 1024).all()
+    assert (trace.ambient == 500 - np.arange(8)).all()
+    # the command is logged from the step after it was sent
+    assert trace.commanded[0].tolist() == [0, 0]
+    assert (trace.commanded[1:] == 5).all()
+    assert trace.wheel_counts[-1].tolist() == [5 * 2 * 24, 5 * 2 * 24]
+    np.testing.assert_allclose(trace.travel_mm()[-1], 240 * khepera.MM_PER_PULSE)
+    with pytest.raises(ValueError, match="ground truth"):
+        trace.beside("right")
+
+
+def test_round_trip_sim_truth(tmp_path: Path) -> None:
+    path = tmp_path / "sim.csv"
+    robot = FakeSimRobot()
+    with Recorder(robot, path) as rec:
+        drive(rec.robot, 15)
+    trace = load_trace(path)
+    assert trace.has_truth and not trace.has_ambient
+    assert trace.meta["robot"] == "simulated" and trace.meta["seed"] == 7
+    assert trace.meta["baud"] == 9600
+    assert trace.beside("right")[5] == "door:101" and trace.beside("right")[4] == "wall"
+    assert trace.true_openings("right") == [5]
+    assert trace.true_openings("left") == []
+    assert (trace["office"] == -1).all() and (trace["contact"] == 0).all()
+    np.testing.assert_allclose(trace["x_mm"], trace.t_s * 10, atol=0.01)
+    assert trace.side_readings("right").tolist() == trace.proximity[:, 5].tolist()
+    run = trace.labelled_run("right")
+    assert run.truth == [5] and len(run.readings) == 15
+    robot.close()
+
+
+def test_recorder_does_not_close_robot_and_stops_it(tmp_path: Path) -> None:
+    robot = FakeRobot()
+    rec = Recorder(robot, tmp_path / "a.csv")
+    drive(rec.robot, 3)
+    rec.robot.close()                 # finishes the trace, stops the motors
+    assert rec.closed and not robot.closed
+    assert robot.commands[-1] == (0, 0)
+    assert load_trace(tmp_path / "a.csv").complete
+    robot.close()
+
+
+def test_recorder_sample_by_hand_and_truth_flag(tmp_path: Path) -> None:
+    robot = FakeRobot()
+    with pytest.raises(ValueError, match="truth=True needs a simulated robot"):
+        Recorder(robot, tmp_path / "x.csv", truth=True)
+    with pytest.raises(TypeError, match="Recorder needs a bard_lab Robot"):
+        Recorder(object(), tmp_path / "x.csv")  # type: ignore[arg-type]
+    with Recorder(robot, tmp_path / "b.csv") as rec:
+        row = rec.sample(commanded=(3, -3))
+        with pytest.raises(ValueError, match="8 proximity"):
+            rec.sample(proximity=[1, 2, 3])
+    assert row["cmd_left"] == 3 and row["cmd_right"] == -3
+    assert load_trace(tmp_path / "b.csv").commanded.tolist() == [[3, -3]]
+    robot.close()
+
+
+# ---- recordings cut short ---------------------------------------------------------------------
+def test_crash_mid_recording_keeps_every_sample(tmp_path: Path) -> None:
+    path = tmp_path / "unplugged.csv"
+    robot = FakeRobot(fail_after=12)
+    with pytest.raises(OSError, match="unplugged"), Recorder(robot, path) as rec:
+        drive(rec.robot, 100)
+    trace = load_trace(path)
+    assert len(trace) == 12
+    assert trace.end is not None and trace.end["status"].startswith("error: OSError")
+    robot.close()
+
+
+def test_ctrl_c_marks_interrupted(tmp_path: Path) -> None:
+    path = tmp_path / "ctrl_c.csv"
+    robot = FakeRobot()
+    with pytest.raises(KeyboardInterrupt), Recorder(robot, path) as rec:
+        drive(rec.robot, 4)
+        raise KeyboardInterrupt
+    trace = load_trace(path)
+    assert len(trace) == 4 and trace.end["status"] == "interrupted"
+    robot.close()
+
+
+def test_killed_process_file_loads_without_end_line(tmp_path: Path) -> None:
+    # a child process records and dies with os._exit (no cleanup at all): rows were flushed
+    path = tmp_path / "killed.csv"
+    code = f"""
+import os, sys
+sys.path.insert(0, {str(Path(__file__).parent)!r})
+from test_traces import FakeRobot, drive
+from bard_lab.traces import Recorder
+rec = Recorder(FakeRobot(), {str(path)!r})
+drive(rec.robot, 30)
+os._exit(3)
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=60)
+    assert done.returncode == 3, done.stderr.decode()
+    trace = load_trace(path)
+    assert len(trace) == 30 and not trace.complete and trace.end is None
+
+
+def test_half_written_last_line_is_dropped(tmp_path: Path) -> None:
+    path = tmp_path / "cut.csv"
+    robot = FakeRobot()
+    with Recorder(robot, path) as rec:
+        drive(rec.robot, 10)
+    lines = path.read_text().splitlines(keepends=True)
+    # drop the end line and cut the last row in the middle of a number
+    cut = "".join(lines[:-2]) + lines[-2][:7]
+    path.write_text(cut)
+    trace = load_trace(path)
+    assert len(trace) == 9 and not trace.complete
+    assert trace.partial_line == lines[-2][:7]
+    # cut inside the header line: metadata only, no samples
+    header_at = next(i for i, ln in enumerate(lines) if not ln.startswith("#"))
+    path.write_text("".join(lines[:header_at]) + lines[header_at][:10])
+    empty = load_trace(path)
+    assert len(empty) == 0 and empty.meta["robot"].startswith("Khepera")
+    robot.close()
+
+
+# ---- bad files name the line ----------------------------------------------------------------
+def _good_file(tmp_path: Path) -> tuple[Path, list[str]]:
+    path = tmp_path / "good.csv"
+    robot = FakeSimRobot()
+    with Recorder(robot, path) as rec:
+        drive(rec.robot, 6)
+    robot.close()
+    return path, path.read_text().splitlines()
+
+
+def _header_line(lines: list[str]) -> int:
+    return next(i for i, ln in enumerate(lines) if not ln.startswith("#"))
+
+
+def _set_field(line: str, column_index: int, value: str) -> str:
+    fields = next(csv.reader([line]))
+    fields[column_index] = value
+    return ",".join(fields)
+
+
+@pytest.mark.parametrize(
+    ("mutate", "message"),
+    [
+        (lambda L, h: L.__setitem__(h + 3, _set_field(L[h + 3], 1, "1200")),
+         r"line {row3}: prox0 = '1200': out of range 0\.\.1023"),
+        (lambda L, h: L.__setitem__(h + 2, _set_field(L[h + 2], 3, "12.5")),
+         r"line {row2}: prox2 = '12.5': not a whole number"),
+        (lambda L, h: L.__setitem__(h + 1, L[h + 1] + ",7"),
+         r"line {row1}: expected 20 fields, found 21"),
+        (lambda L, h: L.__setitem__(h + 4, _set_field(L[h + 4], 0, "0.0")),
+         r"line {row4}: t_s goes backwards"),
+        (lambda L, h: L.__setitem__(h + 2, _set_field(L[h + 2], 17, "door 101")),
+         r"line {row2}: beside_right = 'door 101': expected wall, none"),
+        (lambda L, h: L.__setitem__(h + 2, _set_field(L[h + 2], 0, "nan")),
+         r"line {row2}: t_s = 'nan': not a finite number"),
+        (lambda L, h: L.__setitem__(h + 1, _set_field(L[h + 1], 11, "128")),
+         r"line {row1}: cmd_left = '128': out of range -127\.\.127"),
+        (lambda L, h: L.__setitem__(h, L[h].replace("prox3", "prox_3")),
+         r"line {header}: unknown column 'prox_3'"),
+        (lambda L, h: L.__setitem__(h, L[h].replace(",contact", "")),
+         r"line {header}: incomplete truth columns: missing contact"),
+        (lambda L, h: L.__setitem__(0, "# bard-trace: 99"),
+         r"line 1: trace format version 99 is not supported"),
+        (lambda L, h: L.__setitem__(0, "t_s,prox0"),
+         r"line 1: not a BARD Lab trace"),
+        (lambda L, h: L.__setitem__(2, "# world: bard"),
+         r"line 3: the value of 'world' is not valid JSON"),
+        (lambda L, h: L.__setitem__(2, "world = 'bard'"),
+         r"line 3: unknown column"),
+        (lambda L, h: L.insert(h + 2, "# note: \"hello\""),
+         r"line {row2}: comment lines are allowed only"),
+        (lambda L, h: L.insert(h + 2, ""),
+         r"line {row2}: empty line in the data"),
+        (lambda L, h: L.__setitem__(-1, '# end: {"samples": 99, "status": "complete"}'),
+         r"line {last}: the end line says 99 samples but the file holds 6"),
+    ],
+)
+def test_bad_file_names_the_line(tmp_path: Path, mutate, message: str) -> None:
+    path, lines = _good_file(tmp_path)
+    h = _header_line(lines)
+    mutate(lines, h)
+    path.write_text("\n".join(lines) + "\n")
+    numbers = {"header": h + 1, "last": len(lines), **{f"row{k}": h + 1 + k for k in range(1, 7)}}
+    with pytest.raises(TraceError, match=message.format(**numbers)) as info:
+        load_trace(path)
+    assert str(path) in str(info.value)
+    assert isinstance(info.value, ValueError)
+
+
+def test_other_bad_files(tmp_path: Path) -> None:
+    empty = tmp_path / "empty.csv"
+    empty.write_text("")
+    with pytest.raises(TraceError, match="empty"):
+        load_trace(empty)
+    with pytest.raises(FileNotFoundError, match="no trace file"):
+        load_trace(tmp_path / "missing.csv")
+    norobot = tmp_path / "norobot.csv"
+    norobot.write_text(f"# bard-trace: {FORMAT_VERSION}\n" + ",".join(BASE_COLUMNS) + "\n")
+    with pytest.raises(TraceError, match="no 'robot' line"):
+        load_trace(norobot)
+    binary = tmp_path / "binary.csv"
+    binary.write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(TraceError, match="UTF-8"):
+        load_trace(binary)
+
+
+def test_writer_rejects_bad_metadata_and_rows(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="metadata key 'Bad Key'"):
+        TraceWriter(tmp_path / "m.csv", {"Bad Key": 1})
+    w = TraceWriter(tmp_path / "r.csv", {"robot": "x"})
+    with pytest.raises(ValueError, match="missing column 't_s'"):
+        w.write_row({})
+    w.close()
+    with pytest.raises(ValueError, match="closed"):
+        w.write_row({})
+
+
+# ---- readable without bard_lab --------------------------------------------------------------
+def test_plain_csv_and_json_read_it(tmp_path: Path) -> None:
+    path, _ = _good_file(tmp_path)
+    with open(path, newline="") as f:
+        meta = {}
+        for line in f:
+            if not line.startswith("#"):
+                header = line.strip().split(",")
+                break
+            key, _, value = line[1:].partition(":")
+            meta[key.strip()] = json.loads(value)
+        rows = [r for r in csv.reader(f) if not r[0].startswith("#")]
+    assert meta["bard-trace"] == FORMAT_VERSION and meta["robot"] == "simulated"
+    assert header[:2] == ["t_s", "prox0"] and len(rows) == 6
+    assert read_metadata(path)["robot"] == "simulated"
+    data = np.genfromtxt(path, delimiter=",", comments="#", names=True, dtype=None,
+                         encoding="utf-8", skip_header=len(meta))
+    assert len(data) == 6 and data["prox5"].dtype.kind == "i"
+
+
+def test_trace_from_rows_and_repr() -> None:
+    row = {"t_s": 0.0, **{f"prox{i}": i for i in range(8)}, "count_left": 1, "count_right": 2,
+           "cmd_left": 0, "cmd_right": 0}
+    trace = Trace.from_rows({"robot": "hand-made"}, [row, {**row, "t_s": 0.5}])
+    assert len(trace) == 2 and trace.proximity[1].tolist() == list(range(8))
+    assert "2 samples" in repr(trace) and "hand-made" in repr(trace)
+    with pytest.raises(ValueError, match="side must be 'left' or 'right'"):
+        trace.side_readings("up")
+
+
+def test_cli_checker(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from bard_lab.traces import main
+
+    path, lines = _good_file(tmp_path)
+    assert main([str(path)]) == 0
+    assert "6 samples" in capsys.readouterr().out
+    lines[-2] = _set_field(lines[-2], 1, "x")
+    path.write_text("\n".join(lines) + "\n")
+    assert main([str(path)]) == 1
+    assert re.search(r"line \d+: prox0 = 'x'", capsys.readouterr().err)
+
