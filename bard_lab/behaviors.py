@@ -1,0 +1,636 @@
+"""BARD's behaviours: find a wall, follow it, turn corners, enter and leave an office.
+
+After McClarigan & Harlan, BARD (2000): the robot looks for a wall by alternately turning and
+moving forward; it follows a wall keeping its side reading below a *too-close* limit (turning
+away slightly above it) and turning back when the reading shows it drifting off; it tells a
+door or a corner from drift by how fast the side reading falls (:mod:`bard_lab.detect`); and it
+does everything on either side, so it can go round the office block both ways.
+
+Every behaviour takes any :class:`bard_lab.Robot` (simulator or serial) and uses only the
+common API; times come from ``robot.time``. All the tunable numbers are in
+:class:`WallFollowParams`, in sensor counts, Khepera speed units, mm and degrees.
+
+``side`` is the side of the robot the wall is on: ``"right"`` (sensors 5 = right 90 and
+4 = right 45; going clockwise round the block) or ``"left"`` (sensors 0 and 1; counter-clockwise).
+
+Example:
+    >>> import bard_lab
+    >>> from bard_lab.behaviors import follow_wall
+    >>> with bard_lab.connect("sim", seed=1, start=(101, "cw")) as robot:  # doctest: +SKIP
+    ...     result = follow_wall(robot, "right", until={"opening"}, max_s=30)
+    >>> result.reason                                                      # doctest: +SKIP
+    'opening'
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Collection, Sequence
+from dataclasses import dataclass, field, replace
+from numbers import Real
+
+from . import khepera
+from .detect import OpeningDetector
+from .robot import Robot
+
+__all__ = [
+    "CornerResult",
+    "FindWallResult",
+    "FollowResult",
+    "FollowSample",
+    "OfficeVisit",
+    "WallFollowParams",
+    "WallFollower",
+    "enter_office",
+    "exit_office",
+    "find_wall",
+    "follow_wall",
+    "opposite",
+    "side_sensors",
+    "turn_around",
+    "turn_corner",
+]
+
+SIDES = ("left", "right")
+#: Why :func:`follow_wall` can stop (besides a time or distance limit).
+STOP_REASONS = frozenset({"opening", "wall_back", "wall_ahead"})
+
+
+@dataclass(frozen=True)
+class WallFollowParams:
+    """Every tunable number of the behaviours, with its unit. Change one with
+    ``dataclasses.replace(WallFollowParams(), too_close_counts=600)``.
+
+    Wall following (the paper's rule, made into a band):
+
+    - ``cruise_speed_units``: forward speed of both wheels when going straight.
+    - ``turn_delta_units``: a "slight" turn adds this to one wheel and takes it from the other.
+    - ``too_close_counts``: the paper's too-close limit: side (90 degree) reading above it ->
+      turn away from the wall.
+    - ``diag_too_close_counts``: the same for the 45 degree sensor on the wall side (the nose
+      is closing in on the wall) -> turn away.
+    - ``too_far_counts``: side reading below it -> the robot is drifting off -> turn back
+      towards the wall. Between the two limits it drives straight.
+    - ``opening_threshold_counts``: a fall of the side reading from one step to the next larger
+      than this is an opening (door or corner), see :mod:`bard_lab.detect`.
+    - ``rearm_counts``: the side wall is back (and the detector re-armed) when the side
+      reading reaches this; None means equal to ``opening_threshold_counts``.
+    - ``wall_ahead_counts``: a front sensor (2 or 3) at or above this means a wall ahead
+      (an inside corner, or the end of the corridor).
+    - ``period_s``: shortest control step; the loop sleeps (robot time) to fill it. 0 runs as
+      fast as the link allows (one N and one H command per step, D only when the speeds change).
+
+    Corners, doors and offices (mm are distances travelled by the robot's centre):
+
+    - ``move_speed_units``: speed of the straight moves and spins of the other behaviours.
+    - ``corner_advance_mm``: how far past the point where the wall ended (the detection) the
+      robot drives before it turns round an outside corner.
+    - ``corner_turn_deg``: how far it turns at a corner (both kinds).
+    - ``reacquire_max_mm``: after a turn, how far it may drive looking for the new wall.
+    - ``door_max_gap_mm``: an opening whose wall comes back within this is a door; longer is a
+      corner (the mission uses the map as well).
+    - ``door_centre_mm``: from the detection at a door to the door's centre.
+    - ``enter_max_mm``: deepest an office entry goes; it stops sooner when a front sensor
+      reads ``office_wall_counts`` (the office's far wall).
+    - ``inside_stop_counts``: at an inside corner the robot creeps forward until a front
+      sensor reads this, then turns.
+
+    Finding a wall (the paper's FindWall):
+
+    - ``find_turn_deg`` / ``find_step_mm``: each step of the search turns by this and moves
+      forward this far; ``find_step_growth_mm`` lengthens every step, so the path is a spiral
+      that leaves open floor instead of circling; ``find_max_steps`` bounds the search.
+    - ``wall_seen_counts``: any of the six front/side sensors at or above this: wall in view.
+    - ``align_step_deg``: after finding it, the robot turns in these steps until the wall is
+      on the requested side.
+    """
+
+    # wall following
+    cruise_speed_units: int = 5
+    turn_delta_units: int = 2
+    too_close_counts: int = 700
+    diag_too_close_counts: int = 900
+    too_far_counts: int = 300
+    opening_threshold_counts: float = 150.0
+    rearm_counts: float | None = None
+    wall_ahead_counts: int = 500
+    period_s: float = 0.0
+    # corners, doors, offices
+    move_speed_units: int = 8
+    corner_advance_mm: float = 50.0
+    corner_turn_deg: float = 90.0
+    reacquire_max_mm: float = 150.0
+    door_max_gap_mm: float = 120.0
+    door_centre_mm: float = 40.0
+    enter_max_mm: float = 150.0
+    office_wall_counts: int = 600
+    inside_stop_counts: int = 700
+    # finding a wall
+    find_turn_deg: float = 20.0
+    find_step_mm: float = 20.0
+    find_step_growth_mm: float = 2.0
+    find_max_steps: int = 200
+    wall_seen_counts: int = 200
+    align_step_deg: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name in ("cruise_speed_units", "turn_delta_units", "move_speed_units"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise TypeError(f"{name} must be an int (Khepera speed units), got {value!r}")
+        if not 0 < self.cruise_speed_units <= khepera.MAX_SPEED_UNITS:
+            raise ValueError(f"cruise_speed_units must be 1..127, got {self.cruise_speed_units}")
+        if not 0 <= self.turn_delta_units <= self.cruise_speed_units:
+            raise ValueError(
+                f"turn_delta_units must be 0..cruise_speed_units ({self.cruise_speed_units}), "
+                f"got {self.turn_delta_units}"
+            )
+        if self.cruise_speed_units + self.turn_delta_units > khepera.MAX_SPEED_UNITS:
+            raise ValueError("cruise_speed_units + turn_delta_units exceeds 127")
+        if not 0 < self.move_speed_units <= khepera.MAX_SPEED_UNITS:
+            raise ValueError(f"move_speed_units must be 1..127, got {self.move_speed_units}")
+        if self.too_far_counts >= self.too_close_counts:
+            raise ValueError(
+                f"too_far_counts ({self.too_far_counts}) must be below too_close_counts "
+                f"({self.too_close_counts})"
+            )
+        for name in (
+            "opening_threshold_counts", "period_s", "corner_advance_mm", "reacquire_max_mm",
+            "door_max_gap_mm", "door_centre_mm", "enter_max_mm", "find_step_mm",
+            "find_step_growth_mm", "align_step_deg", "find_turn_deg",
+        ):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(value):
+                raise TypeError(f"{name} must be a finite number, got {value!r}")
+            if value < 0:
+                raise ValueError(f"{name} must be >= 0, got {value!r}")
+        if self.align_step_deg <= 0:
+            raise ValueError("align_step_deg must be > 0")
+        if self.find_max_steps < 1:
+            raise ValueError("find_max_steps must be >= 1")
+
+    @property
+    def rearm(self) -> float:
+        """The re-arm level in counts (``rearm_counts`` or the threshold)."""
+        return self.opening_threshold_counts if self.rearm_counts is None else self.rearm_counts
+
+
+def _side(side: object) -> str:
+    if side not in SIDES:
+        raise ValueError(f"side must be 'left' or 'right', got {side!r}")
+    return str(side)
+
+
+def opposite(side: str) -> str:
+    """The other side. Example: ``opposite("left") == "right"``."""
+    return "right" if _side(side) == "left" else "left"
+
+
+def side_sensors(side: str) -> tuple[int, int]:
+    """(90 degree, 45 degree) sensor indices on ``side``: right (5, 4), left (0, 1)."""
+    return (khepera.RIGHT_SIDE, 4) if _side(side) == "right" else (khepera.LEFT_SIDE, 1)
+
+
+def _check_readings(readings: Sequence[object]) -> list[int]:
+    try:
+        values = list(readings)
+    except TypeError:
+        raise TypeError(f"readings must be the 8 proximity values, got {readings!r}") from None
+    if len(values) != khepera.SENSOR_COUNT:
+        raise ValueError(f"readings must hold 8 proximity values, got {len(values)}")
+    for i, v in enumerate(values):
+        if isinstance(v, bool) or not isinstance(v, Real) or not math.isfinite(v):
+            raise TypeError(f"readings[{i}] must be a number of counts, got {v!r}")
+    return values  # type: ignore[return-value]
+
+
+# ---- wall following -----------------------------------------------------------------------
+class WallFollower:
+    """The wall follower as a controller: ``step(readings) -> (left, right)`` speeds.
+
+    Feed it the 8 proximity readings of each control step and send the speeds it returns; it
+    runs the opening detector on the side sensor as it goes. Its state after each step:
+
+    - ``state``: ``"seeking"`` (no wall in view yet: drive straight until the side reading
+      reaches the re-arm level), ``"following"`` (steering on the side reading), or
+      ``"opening"`` (an opening was detected: hold the course until the wall is back);
+    - ``opening``: True on the step an opening starts (the detector fired);
+    - ``wall_back``: True on the step the side wall came back into view after an opening
+      or seeking;
+    - ``wall_ahead``: a front sensor reads at least ``wall_ahead_counts``;
+    - ``action``: ``"straight"``, ``"away"`` or ``"towards"`` (the steering just chosen);
+    - ``detector``: the :class:`~bard_lab.detect.OpeningDetector` (its ``detections`` are step
+      indices).
+
+    Example:
+        >>> f = WallFollower("right")
+        >>> f.step([0, 0, 0, 0, 0, 500, 0, 0])     # wall at the set-point: straight on
+        (5, 5)
+        >>> f.step([0, 0, 0, 0, 0, 800, 0, 0])     # too close: turn away (left) slightly
+        (3, 7)
+        >>> f.step([0, 0, 0, 0, 0, 40, 0, 0]), f.opening, f.state   # a door
+        ((5, 5), True, 'opening')
+    """
+
+    def __init__(self, side: str, params: WallFollowParams | None = None) -> None:
+        self.side = _side(side)
+        self.params = params if params is not None else WallFollowParams()
+        self.sensor, self.diag_sensor = side_sensors(self.side)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the start: seeking the wall, detector armed, no steps taken."""
+        p = self.params
+        self.detector = OpeningDetector(p.opening_threshold_counts, p.rearm_counts)
+        self.state = "seeking"
+        self.opening = False
+        self.wall_back = False
+        self.wall_ahead = False
+        self.action = "straight"
+        self.steps = 0
+
+    def _speeds(self, action: str) -> tuple[int, int]:
+        c, d = self.params.cruise_speed_units, self.params.turn_delta_units
+        if action == "straight":
+            return (c, c)
+        # turning towards the right means the left wheel runs faster
+        towards_right = (action == "towards") == (self.side == "right")
+        return (c + d, c - d) if towards_right else (c - d, c + d)
+
+    def step(self, readings: Sequence[int]) -> tuple[int, int]:
+        """One control step: the 8 proximity readings in, the (left, right) speeds out."""
+        values = _check_readings(readings)
+        p = self.params
+        side = values[self.sensor]
+        self.steps += 1
+        self.opening = self.detector.update(side)
+        self.wall_back = False
+        if self.opening:
+            self.state = "opening"
+        elif self.state != "following" and side >= p.rearm:
+            self.state = "following"
+            self.wall_back = True
+        self.wall_ahead = max(values[2], values[3]) >= p.wall_ahead_counts
+        if self.state != "following":
+            self.action = "straight"
+        elif side > p.too_close_counts or values[self.diag_sensor] > p.diag_too_close_counts:
+            self.action = "away"
+        elif side < p.too_far_counts:
+            self.action = "towards"
+        else:
+            self.action = "straight"
+        return self._speeds(self.action)
+
+
+@dataclass(frozen=True)
+class FollowSample:
+    """One control step of :func:`follow_wall`: robot time ``t_s``, the 8 ``proximity``
+    readings, ``wheel_counts`` (pulses), ``distance_mm`` travelled since the call began, the
+    ``speeds`` sent (units), the follower's ``state`` and whether an ``opening`` started."""
+
+    t_s: float
+    proximity: tuple[int, ...]
+    wheel_counts: tuple[int, int]
+    distance_mm: float
+    speeds: tuple[int, int]
+    state: str
+    opening: bool
+
+
+@dataclass
+class FollowResult:
+    """What :func:`follow_wall` did: ``reason`` it stopped (``"opening"``, ``"wall_back"``,
+    ``"wall_ahead"``, ``"time_limit"``, ``"distance_limit"`` or ``"callback"``), the
+    ``samples`` of every step, ``distance_mm`` travelled, ``duration_s`` (robot time), and the
+    ``follower`` (pass it to the next call to keep its state)."""
+
+    reason: str
+    samples: list[FollowSample]
+    distance_mm: float
+    duration_s: float
+    follower: WallFollower
+    side: str = ""
+
+    def side_readings(self) -> list[int]:
+        """The wall-side 90 degree sensor's reading at every step."""
+        return [s.proximity[self.follower.sensor] for s in self.samples]
+
+    def opening_indices(self) -> list[int]:
+        """Indices into ``samples`` where an opening started."""
+        return [i for i, s in enumerate(self.samples) if s.opening]
+
+
+def _distance(start: tuple[int, int], now: tuple[int, int]) -> float:
+    return (abs(now[0] - start[0]) + abs(now[1] - start[1])) / 2 * khepera.MM_PER_PULSE
+
+
+def follow_wall(
+    robot: Robot,
+    side: str,
+    until: Collection[str] = ("opening", "wall_ahead"),
+    max_s: float | None = 60.0,
+    max_mm: float | None = None,
+    params: WallFollowParams | None = None,
+    *,
+    follower: WallFollower | None = None,
+    deadline_s: float | None = None,
+    on_step: Callable[[FollowSample], object] | None = None,
+    stop: bool = True,
+) -> FollowResult:
+    """Follow the wall on ``side`` until one of the events in ``until`` happens, or a limit.
+
+    ``until`` holds any of ``"opening"`` (a door or corner starts), ``"wall_back"`` (the side
+    wall is in view again after an opening, or found after seeking) and ``"wall_ahead"``.
+    Limits: ``max_s`` seconds of robot time, ``max_mm`` of travel, ``deadline_s`` (an absolute
+    ``robot.time``); at least one must be set. ``follower`` continues an earlier follower's
+    state (say, across the end of a door); ``on_step(sample)`` is called at every step (a
+    recorder, a plot) and stops the run by returning True. The motors are stopped on return
+    unless ``stop=False`` (they are always stopped if an exception escapes).
+
+    Example:
+        >>> import bard_lab                                               # doctest: +SKIP
+        >>> robot = bard_lab.connect("sim", start=(101, "cw"))            # doctest: +SKIP
+        >>> r = follow_wall(robot, "right", until={"opening"}, max_s=30)  # doctest: +SKIP
+        >>> r.reason, round(r.distance_mm)                                # doctest: +SKIP
+        ('opening', 212)
+    """
+    side = _side(side)
+    unknown = set(until) - STOP_REASONS
+    if isinstance(until, str) or unknown:
+        raise ValueError(
+            f"until must be a collection of {sorted(STOP_REASONS)}, got {until!r}"
+        )
+    if max_s is None and max_mm is None and deadline_s is None:
+        raise ValueError("follow_wall needs a limit: max_s, max_mm or deadline_s")
+    if follower is None:
+        follower = WallFollower(side, params)
+    elif follower.side != side:
+        raise ValueError(f"follower follows the {follower.side} wall, not the {side}")
+    p = follower.params
+    t0 = robot.time
+    end_s = math.inf if max_s is None else t0 + max_s
+    if deadline_s is not None:
+        end_s = min(end_s, deadline_s)
+    start_counts = robot.wheel_counts()
+    samples: list[FollowSample] = []
+    sent: tuple[int, int] | None = None
+    distance = 0.0
+    reason = ""
+    try:
+        while True:
+            t = robot.time
+            if t >= end_s:
+                reason = "time_limit"
+                break
+            prox = tuple(robot.proximity())
+            counts = tuple(robot.wheel_counts())
+            distance = _distance(start_counts, counts)  # type: ignore[arg-type]
+            speeds = follower.step(prox)
+            sample = FollowSample(t, prox, counts, distance, speeds,  # type: ignore[arg-type]
+                                  follower.state, follower.opening)
+            samples.append(sample)
+            if on_step is not None and on_step(sample) is True:
+                reason = "callback"
+            elif follower.opening and "opening" in until:
+                reason = "opening"
+            elif follower.wall_back and "wall_back" in until:
+                reason = "wall_back"
+            elif follower.wall_ahead and "wall_ahead" in until:
+                reason = "wall_ahead"
+            elif max_mm is not None and distance >= max_mm:
+                reason = "distance_limit"
+            if reason:
+                break
+            if speeds != sent:
+                robot.set_speed(*speeds)
+                sent = speeds
+            if p.period_s > 0:
+                wait = t + p.period_s - robot.time
+                if wait > 0:
+                    robot.sleep(wait)
+    except BaseException:
+        robot.stop()
+        raise
+    if stop:
+        robot.stop()
+    return FollowResult(reason, samples, distance, robot.time - t0, follower, side)
+
+
+# ---- corners ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class CornerResult:
+    """What :func:`turn_corner` did: ``kind`` of corner, ``found_wall`` (the new wall is in
+    view on the side), ``distance_mm`` driven looking for it, and the ``follower`` to go on
+    with (already in the ``following`` state when the wall was found)."""
+
+    kind: str
+    found_wall: bool
+    distance_mm: float
+    follower: WallFollower
+
+
+def _spin(robot: Robot, towards: str, degrees: float, speed: int) -> None:
+    if degrees <= 0:
+        return
+    if towards == "right":
+        robot.turn_right(degrees, speed)
+    else:
+        robot.turn_left(degrees, speed)
+
+
+def turn_corner(
+    robot: Robot,
+    side: str,
+    kind: str = "outside",
+    travelled_mm: float = 0.0,
+    params: WallFollowParams | None = None,
+) -> CornerResult:
+    """Take a corner of the wall on ``side`` and pick up the next wall on the same side.
+
+    ``kind="outside"``: the wall ended (an opening was detected ``travelled_mm`` ago): drive on
+    to ``corner_advance_mm`` past that point, turn ``corner_turn_deg`` towards the wall side,
+    and drive (holding the course) until the new wall is seen, at most ``reacquire_max_mm``.
+    ``kind="inside"``: a wall is ahead: creep up until a front sensor reads
+    ``inside_stop_counts`` (it may already), then turn ``corner_turn_deg`` away from the wall
+    side; the wall that was ahead is now beside the robot.
+
+    Example:
+        >>> r = turn_corner(robot, "right", "outside", travelled_mm=12)   # doctest: +SKIP
+        >>> r.found_wall                                                  # doctest: +SKIP
+        True
+    """
+    side = _side(side)
+    p = params if params is not None else WallFollowParams()
+    if kind not in ("outside", "inside"):
+        raise ValueError(f"corner kind must be 'outside' or 'inside', got {kind!r}")
+    if kind == "outside":
+        ahead = p.corner_advance_mm - float(travelled_mm)
+        if ahead > 0:
+            robot.move_forward(ahead, p.move_speed_units)
+        _spin(robot, side, p.corner_turn_deg, p.move_speed_units)
+    else:
+        creep = follow_wall(robot, side, until=(), max_mm=p.reacquire_max_mm, max_s=30.0,
+                            params=replace(p, wall_ahead_counts=p.inside_stop_counts),
+                            on_step=lambda s: max(s.proximity[2], s.proximity[3])
+                            >= p.inside_stop_counts)
+        del creep
+        _spin(robot, opposite(side), p.corner_turn_deg, p.move_speed_units)
+    result = follow_wall(robot, side, until={"wall_back"}, max_mm=p.reacquire_max_mm,
+                         max_s=60.0, params=p)
+    return CornerResult(kind, result.reason == "wall_back", result.distance_mm, result.follower)
+
+
+def turn_around(robot: Robot, side: str, params: WallFollowParams | None = None) -> str:
+    """Spin 180 degrees on the spot, away from the wall on ``side``; return the side the wall
+    is on now (the other one). Used to reverse direction round the block.
+
+    Example:
+        >>> turn_around(robot, "right")    # doctest: +SKIP
+        'left'
+    """
+    side = _side(side)
+    p = params if params is not None else WallFollowParams()
+    _spin(robot, opposite(side), 180.0, p.move_speed_units)
+    return opposite(side)
+
+
+# ---- offices ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class OfficeVisit:
+    """An office entry by :func:`enter_office`: ``entered_mm`` driven in through the door
+    (what :func:`exit_office` drives back), the ``side`` the door was on, and whether the
+    entry stopped at the office's far wall (``reached_wall``)."""
+
+    side: str
+    entered_mm: float
+    reached_wall: bool
+
+
+def enter_office(
+    robot: Robot,
+    side: str,
+    travelled_mm: float = 0.0,
+    params: WallFollowParams | None = None,
+) -> OfficeVisit:
+    """Go in through the door on ``side``, whose opening was detected ``travelled_mm`` ago.
+
+    Drives on to the door's centre (``door_centre_mm`` past the detection), turns 90 degrees
+    towards the door, and drives in until a front sensor reads ``office_wall_counts`` or
+    ``enter_max_mm`` is reached. Returns an :class:`OfficeVisit` for :func:`exit_office`.
+
+    Example:
+        >>> visit = enter_office(robot, "right")     # doctest: +SKIP
+        >>> robot.truth().office                     # doctest: +SKIP
+        102
+    """
+    side = _side(side)
+    p = params if params is not None else WallFollowParams()
+    ahead = p.door_centre_mm - float(travelled_mm)
+    if ahead != 0:
+        robot.move_forward(ahead, p.move_speed_units)  # backwards if it overshot
+    _spin(robot, side, 90.0, p.move_speed_units)
+    start = robot.wheel_counts()
+    reached = False
+    speed = p.move_speed_units
+    try:
+        robot.set_speed(speed, speed)
+        while True:
+            done = _distance(start, robot.wheel_counts())
+            prox = robot.proximity()
+            if max(prox[2], prox[3]) >= p.office_wall_counts:
+                reached = True
+                break
+            if done >= p.enter_max_mm:
+                break
+    finally:
+        robot.stop()
+    return OfficeVisit(side, _distance(start, robot.wheel_counts()), reached)
+
+
+def exit_office(
+    robot: Robot,
+    visit: OfficeVisit,
+    direction: str = "same",
+    params: WallFollowParams | None = None,
+) -> str:
+    """Come back out of the office of ``visit`` and face along the corridor.
+
+    Backs out the ``visit.entered_mm`` it drove in, then turns 90 degrees: ``direction="same"``
+    faces the way the robot was going before it entered (the block on the same side as
+    before), ``"reverse"`` the other way (the block now on the other side). Returns the side
+    the block wall is on now; follow it with :func:`follow_wall`, which first seeks the wall
+    beyond the door (no opening is counted for it).
+
+    Example:
+        >>> exit_office(robot, visit, "reverse")    # doctest: +SKIP
+        'left'
+    """
+    if direction not in ("same", "reverse"):
+        raise ValueError(f"direction must be 'same' or 'reverse', got {direction!r}")
+    p = params if params is not None else WallFollowParams()
+    if visit.entered_mm > 0:
+        robot.move_forward(-visit.entered_mm, p.move_speed_units)
+    if direction == "same":
+        _spin(robot, opposite(visit.side), 90.0, p.move_speed_units)
+        return visit.side
+    _spin(robot, visit.side, 90.0, p.move_speed_units)
+    return opposite(visit.side)
+
+
+# ---- finding a wall -----------------------------------------------------------------------
+@dataclass(frozen=True)
+class FindWallResult:
+    """What :func:`find_wall` did: ``found``, the search ``steps`` taken, and the ``readings``
+    when it stopped (aligned with the wall on the requested side when found)."""
+
+    found: bool
+    steps: int
+    readings: tuple[int, ...] = field(default=())
+
+
+def find_wall(
+    robot: Robot,
+    side: str = "right",
+    params: WallFollowParams | None = None,
+    align: bool = True,
+) -> FindWallResult:
+    """The paper's FindWall: while no wall is in view, turn a little and move forward.
+
+    A wall is in view when any of the six front and side sensors (0-5) reads at least
+    ``wall_seen_counts``. Each step turns ``find_turn_deg`` (right for ``side="right"``, as in
+    the paper; left for ``"left"``) and moves ``find_step_mm`` plus ``find_step_growth_mm``
+    per step already taken. With ``align``, it then turns in ``align_step_deg`` steps, away
+    from the wall, until the wall is on ``side`` (the 90 degree sensor is the strongest of the
+    six and no front sensor reads ``wall_ahead_counts``), ready for :func:`follow_wall`.
+
+    Example:
+        >>> find_wall(robot, "right").found      # doctest: +SKIP
+        True
+    """
+    side = _side(side)
+    p = params if params is not None else WallFollowParams()
+
+    def in_view(prox: Sequence[int]) -> bool:
+        return max(prox[:6]) >= p.wall_seen_counts
+
+    prox = tuple(robot.proximity())
+    steps = 0
+    while not in_view(prox):
+        if steps >= p.find_max_steps:
+            return FindWallResult(False, steps, prox)
+        _spin(robot, side, p.find_turn_deg, p.move_speed_units)
+        prox = tuple(robot.proximity())
+        if in_view(prox):
+            break
+        robot.move_forward(p.find_step_mm + steps * p.find_step_growth_mm, p.move_speed_units)
+        steps += 1
+        prox = tuple(robot.proximity())
+    if align:
+        sensor, _diag = side_sensors(side)
+        for _ in range(round(360 / p.align_step_deg)):
+            if (max(prox[2], prox[3]) < p.wall_ahead_counts
+                    and prox[sensor] == max(prox[:6]) and prox[sensor] >= p.wall_seen_counts):
+                break
+            _spin(robot, opposite(side), p.align_step_deg, p.move_speed_units)
+            prox = tuple(robot.proximity())
+    return FindWallResult(True, steps, prox)
