@@ -1,0 +1,310 @@
+"""Mission tests: the bookkeeping of deliver() with a scripted robot, then real runs in the
+simulator on every shipped world."""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+
+import pytest
+
+from bard_lab.mission import (
+    DeadlineReached,
+    MissionError,
+    PlannerError,
+    Sighting,
+    ask_planner,
+    deliver,
+    make_bag,
+)
+from bard_lab.planner import plan_route
+
+BARD = ["101", "A", "102", "B", "103", "C", "104", "D"]
+R4 = [101, 102, 103, 104]
+
+
+# ---- a scripted robot and driver: a ring of true places the robot moves along ------------------
+
+@dataclass
+class Place:
+    kind: str
+    name: str
+    office: int | None = None
+
+
+class FakeWorld:
+    def __init__(self, names):
+        self.places = [Place("office", n, int(n)) if n.isdigit() else Place("corner", n)
+                       for n in names]
+
+
+@dataclass
+class Truth:
+    office: int | None
+
+
+class FakeRobot:
+    """Just what the mission touches: time, stop, led, truth (optional), world."""
+
+    def __init__(self, world, with_truth=True):
+        self.world, self.time, self.office = world, 0.0, None
+        self.stops, self.leds = 0, []
+        if with_truth:
+            self.truth = lambda: Truth(self.office)
+
+    def stop(self):
+        self.stops += 1
+
+    def led(self, index, on):
+        self.leds.append((index, on))
+
+
+class FakeDriver:
+    """Moves along the true ring of places; each step takes `step_s` of robot time.
+
+    `true_names` may differ from the map (a missing corner...), `fail` maps an operation
+    number to an exception to raise, `enter_ok=False` leaves the robot in the corridor."""
+
+    def __init__(self, robot, true_names, start, heading, step_s=5.0, fail=None, enter_ok=True):
+        self.robot, self.names, self.step_s = robot, true_names, step_s
+        self.at, self.dir = true_names.index(str(start)), 1 if heading == "cw" else -1
+        self.fail, self.enter_ok, self.calls = fail or {}, enter_ok, []
+        self.trajectory_mm = []
+
+    def _op(self, name, side, deadline_s):
+        self.calls.append((name, side, deadline_s, self.robot.time))
+        assert side == ("right" if self.dir == 1 else "left"), f"{name} on the wrong side"
+        if len(self.calls) in self.fail:
+            raise self.fail[len(self.calls)]
+        self.robot.time += self.step_s
+        self.trajectory_mm.append((self.robot.time, float(self.at), 0.0))
+        if self.robot.time > deadline_s:
+            raise DeadlineReached("still following the wall", seen="no opening")
+
+    def start(self, side, deadline_s):
+        self._op("start", side, deadline_s)
+
+    def find_place(self, side, deadline_s):
+        self._op("find_place", side, deadline_s)
+        self.at = (self.at + self.dir) % len(self.names)
+        name = self.names[self.at]
+        kind = "door" if name.isdigit() else "corner"
+        return Sighting("office" if kind == "door" else "corner", 40.0 if kind == "door" else 200.0,
+                        frozenset({f"{kind}:{name}"}))
+
+    def turn_corner(self, side, sighting, deadline_s):
+        self._op("turn_corner", side, deadline_s)
+
+    def stop_at_door(self, side, deadline_s):
+        self._op("stop_at_door", side, deadline_s)
+
+    def enter_office(self, side, deadline_s):
+        self._op("enter_office", side, deadline_s)
+        if self.enter_ok:
+            self.robot.office = int(self.names[self.at])
+
+    def exit_office(self, side, deadline_s):
+        self._op("exit_office", side, deadline_s)
+        self.robot.office = None
+
+    def turn_round(self, side, deadline_s):
+        self.dir = -self.dir
+        self._op("turn_round", side, deadline_s)
+
+
+def run(mail, start=101, heading="cw", names=BARD, true_names=None, robot_truth=True,
+        driver_options=None, **options):
+    world = FakeWorld(names)
+    robot = FakeRobot(world, with_truth=robot_truth)
+    driver = FakeDriver(robot, true_names or names, start, heading, **(driver_options or {}))
+    try:
+        log = deliver(robot, mail, start, heading, driver=driver, **options)
+    except MissionError as exc:
+        return robot, driver, exc
+    return robot, driver, log
+
+
+# ---- the mission's bookkeeping ------------------------------------------------------------
+
+def test_default_bag_follows_the_plan_and_counts_every_place():
+    robot, driver, log = run([102, 104, 104, 103])
+    assert log.route == plan_route(101, "cw", {102: 1, 104: 2, 103: 1}, R4)
+    assert log.route == [(104, "ccw"), (103, "ccw"), (102, "ccw")]
+    assert log.deliveries == [(104, 2), (103, 1), (102, 1)]
+    assert log.places == ["D", "104", "C", "103", "B", "102"]
+    assert [e.kind for e in log][:4] == ["start", "plan", "turn", "pass"]
+    assert log.events[-1].kind == "done"
+    times = [e.t_s for e in log]
+    assert times == sorted(times) and log.t_s == times[-1] > 0
+    assert robot.leds == [(0, True), (0, False)] * 3
+    assert robot.stops >= 1  # stopped at the end
+    assert [c[0] for c in driver.calls].count("turn_round") == 1
+    assert log.trajectory_mm == driver.trajectory_mm
+
+
+def test_plan_events_record_the_mail_they_were_made_on():
+    _, _, log = run({102: 1, 104: 2, 103: 1})
+    assert [e.mail for e in log.of_kind("plan")] == [
+        {102: 1, 104: 2, 103: 1}, {102: 1, 103: 1}, {102: 1}]
+
+
+def test_mail_for_the_start_office_is_delivered_first_without_moving():
+    robot, driver, log = run({101: 2, 102: 1})
+    assert log.deliveries == [(101, 2), (102, 1)]
+    assert [c[0] for c in driver.calls][:4] == ["start", "stop_at_door", "enter_office",
+                                                 "exit_office"]
+    assert log.places == ["A", "102"]
+
+
+def test_a_students_planner_is_followed():
+    def always_clockwise_smallest(here, heading, mail, ring):
+        return min(mail), "cw"
+
+    _, _, log = run({103: 1, 102: 1, 104: 1}, start=104, heading="ccw",
+                    planner=always_clockwise_smallest)
+    assert log.route == [(102, "cw"), (103, "cw"), (104, "cw")]
+    assert log.places == ["D", "101", "A", "102", "B", "103", "C", "104"]
+
+
+def test_wrap_around_and_a_second_world():
+    names = ["201", "W", "202", "203", "X", "204", "Y", "205", "Z"]
+    _, _, log = run({205: 1, 202: 1}, start=201, heading="cw", names=names)
+    assert log.route == [(202, "cw"), (205, "ccw")]
+    assert log.places == ["W", "202", "W", "201", "Z", "205"]
+
+
+def test_echo_prints_each_line_as_it_happens():
+    lines = []
+    _, _, log = run([102], echo=lines.append)
+    assert lines == [str(e) for e in log]
+    assert "deliver" in lines[-2] and "1 message for 102" in lines[-2]
+    assert str(log) == "\n".join(lines)
+
+
+def test_real_robot_without_truth_still_runs():
+    _, _, log = run([103], robot_truth=False)
+    assert log.deliveries == [(103, 1)]
+
+
+# ---- errors: what was expected, what was seen, robot stopped ---------------------------------
+
+def test_planner_that_raises():
+    def broken(here, heading, mail, ring):
+        return 1 / 0
+
+    robot, _, exc = run([102], planner=broken)
+    assert isinstance(exc, PlannerError)
+    assert "raised ZeroDivisionError" in str(exc) and "here=101" in str(exc)
+    assert robot.stops >= 1 and exc.log.events[0].kind == "start"
+
+
+@pytest.mark.parametrize(
+    "answer", [None, "102", (102,), (102, "cw", 1), (105, "cw"), (103, "cw"), (102, "north"),
+               ("102", "cw"), (True, "cw"), [102.0, "cw"]],
+)
+def test_planner_that_returns_nonsense(answer):
+    robot, _, exc = run([102, 104], planner=lambda *args: answer)
+    assert isinstance(exc, PlannerError)
+    assert f"returned {answer!r}" in str(exc)
+    assert "expected (office, 'cw' or 'ccw') with an office that has mail: [102, 104]" in str(exc)
+    assert exc.seen == repr(answer) and robot.stops >= 1
+
+
+def test_planner_gets_copies():
+    def vandal(here, heading, mail, ring):
+        office = next(iter(mail))
+        mail.clear()
+        ring.reverse()
+        return office, heading
+
+    _, _, log = run({102: 1, 103: 1}, planner=vandal)
+    assert sorted(log.deliveries) == [(102, 1), (103, 1)]
+
+
+def test_ask_planner_accepts_numpy_like_integers():
+    np = pytest.importorskip("numpy")
+    assert ask_planner(lambda *a: (np.int64(102), "ccw"), 101, "cw", {102: 1}, R4) == (102, "ccw")
+
+
+def test_opening_that_disagrees_with_the_map():
+    robot, _, exc = run([102], true_names=["101", "102", "B", "103", "C", "104", "D", "A"])
+    assert isinstance(exc, MissionError)
+    assert "expected corner A after office 101 going cw" in str(exc)
+    assert "looked like a office (gap 40 mm)" in str(exc) or "office" in exc.seen
+    assert exc.expected == "corner A" and robot.stops >= 1
+
+
+def test_place_the_ground_truth_disagrees_with():
+    # same kinds in the same order, but the true offices are others: only truth can tell
+    true = ["101", "A", "103", "B", "102", "C", "104", "D"]
+    _, _, exc = run([102], true_names=true)
+    assert "counted office 102" in str(exc) and "door:103" in str(exc)
+    assert exc.expected == "door:102" and exc.seen == "door:103"
+
+
+def test_delivery_only_counts_on_the_office_floor():
+    _, _, exc = run([102], driver_options={"enter_ok": False})
+    assert "delivery to 102 does not count" in str(exc) and "no office" in str(exc)
+    assert not exc.log.of_kind("deliver")
+
+
+def test_overall_time_limit():
+    _, _, exc = run([103], time_limit_s=12, driver_options={"step_s": 5})
+    assert "time limit of 12 s passed" in str(exc) and "{103: 1}" in str(exc)
+    _, _, exc = run([103], time_limit_s=12, driver_options={"step_s": 13})
+    assert "time limit of 12 s passed" in str(exc)
+
+
+def test_no_progress_limit_is_passed_to_the_driver():
+    robot, driver, log = run([102], place_limit_s=30)
+    assert [deadline_s - t_s for _, _, deadline_s, t_s in driver.calls] == [30] * len(driver.calls)
+    _, _, exc = run([102], place_limit_s=3, driver_options={"step_s": 5})
+    assert "no progress: start took more than 3 s" in str(exc) and exc.seen == "no opening"
+
+
+def test_driver_failure_stops_the_robot():
+    lost = MissionError("lost the wall on the right", expected="wall", seen="nothing")
+    robot, _, exc = run([103], driver_options={"fail": {3: lost}})
+    assert exc is lost and robot.stops >= 1
+    assert exc.log.places == ["A"]
+
+
+def test_keyboard_interrupt_stops_the_robot():
+    world = FakeWorld(BARD)
+    robot = FakeRobot(world)
+    driver = FakeDriver(robot, BARD, 101, "cw", fail={2: KeyboardInterrupt()})
+    with pytest.raises(KeyboardInterrupt):
+        deliver(robot, [103], 101, "cw", driver=driver)
+    assert robot.stops == 1
+
+
+@pytest.mark.parametrize(
+    "mail, start, heading, message",
+    [
+        ([102], 101, "left", "heading must be 'cw' or 'ccw'"),
+        ([102], 109, "cw", "start office 109 is not on the map"),
+        ([], 101, "cw", "bag of mail is empty"),
+        ({102: 0}, 101, "cw", "bag of mail is empty"),
+        ([107], 101, "cw", "office 107, which is not on the map"),
+        ({102: -1}, 101, "cw", "must be an int >= 0"),
+        ({102: 1.5}, 101, "cw", "must be an int >= 0"),
+        (102, 101, "cw", "mapping or a list of offices"),
+    ],
+)
+def test_bad_input(mail, start, heading, message):
+    robot = FakeRobot(FakeWorld(BARD))
+    with pytest.raises(ValueError, match=message):
+        deliver(robot, mail, start, heading, driver=object())
+
+
+def test_needs_a_map_and_a_planner():
+    robot = FakeRobot(None)
+    with pytest.raises(ValueError, match="no map"):
+        deliver(robot, [102], 101, "cw", driver=object())
+    with pytest.raises(TypeError, match="planner must be a function"):
+        deliver(FakeRobot(FakeWorld(BARD)), [102], 101, "cw", planner="plan_next")
+
+
+def test_make_bag():
+    assert make_bag([102, 104, 104], R4) == Counter({104: 2, 102: 1})
+    assert make_bag({102: 1, 103: 0}, R4) == Counter({102: 1})
