@@ -482,6 +482,8 @@ class Recorder:
     read there writes one row with those readings, the time, the wheel counters, the last
     commanded speeds, the ambient readings if ``ambient=True`` and, in the simulator, the ground
     truth. Or call :meth:`sample` yourself once per step. Rows are flushed as they are written.
+    ``on_row(row)`` is called after each row is written (a progress display, a time limit: an
+    exception it raises propagates to the control code, after the row is safely on disk).
 
     Leaving the ``with`` block writes the end line (status ``complete``, ``interrupted`` for
     Ctrl-C, or ``error: ...``); it does not close the robot.
@@ -498,7 +500,8 @@ class Recorder:
 
     def __init__(self, robot: Robot, path: str | os.PathLike[str] | IO[str], *,
                  ambient: bool = False, truth: bool | None = None,
-                 meta: dict[str, Any] | None = None, fsync: bool = False) -> None:
+                 meta: dict[str, Any] | None = None, fsync: bool = False,
+                 on_row: Callable[[dict[str, Any]], object] | None = None) -> None:
         if not isinstance(robot, Robot):
             raise TypeError(f"Recorder needs a bard_lab Robot, got {type(robot).__name__}")
         self.source = robot
@@ -517,6 +520,7 @@ class Recorder:
         self.path = self._writer.path
         self.commanded: tuple[int, int] = (0, 0)
         self.last_row: dict[str, Any] | None = None
+        self.on_row = on_row
         self.robot = RecordingRobot(robot, self)
 
     @property
@@ -552,6 +556,8 @@ class Recorder:
                        office=-1 if t.office is None else t.office, contact=bool(t.contact))
         self._writer.write_row(row)
         self.last_row = row
+        if self.on_row is not None:
+            self.on_row(row)  # a progress display; may raise to end the recording
         return row
 
     def close(self, status: str = "complete", **extra: Any) -> None:

@@ -1,0 +1,295 @@
+"""``bard-lab record``: drive a robot with a behaviour and record a sensor trace.
+
+Examples::
+
+    bard-lab record --robot sim --behavior follow-wall --side right --world bard --seed 0 \\
+        --seconds 60 --out right.csv
+    bard-lab record --robot /dev/ttyUSB0 --behavior manual --speed 0 0 --seconds 20 --out hand.csv
+
+Seconds are simulated seconds in the simulator (a 60 s run takes a few seconds) and wall-clock
+seconds on a serial robot. The trace is written row by row (format: docs/traces.md), so Ctrl-C
+or an unplugged robot still leaves a file with every sample taken before the cut.
+
+Behaviours:
+
+- ``follow-wall``: follow the wall on ``--side`` round the office block: past doors, round
+  outside corners and at inside corners (bard_lab.behaviors: follow_wall, turn_corner);
+- ``find-wall``: the paper's search (turn, move forward) until a wall is in view, then follow it
+  as above for the rest of the time;
+- ``manual``: no behaviour: the motors run at ``--speed LEFT RIGHT`` (default 0 0: the robot
+  stands still, and you may move it, or things around it, by hand) and the sensors are logged
+  every ``--period`` seconds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+HELP = "record a sensor trace from the simulator or a robot on a serial port"
+
+BEHAVIORS = ("follow-wall", "find-wall", "manual")
+
+
+class _TimeUp(Exception):  # noqa: N818 - not an error: the recording's time is over
+    """Raised from the row callback when the recording's time is over."""
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = __doc__.split("Behaviours:", 1)[1].strip() if __doc__ else None
+    parser.add_argument("--robot", default="sim", metavar="sim|PORT",
+                        help="'sim' (default) or a serial port / pyserial URL of a Khepera")
+    parser.add_argument("--behavior", "--behaviour", dest="behavior", default="follow-wall",
+                        choices=BEHAVIORS, help="what the robot does (default follow-wall)")
+    parser.add_argument("--side", default="right", choices=("left", "right"),
+                        help="side the wall is on: right = clockwise round the block, "
+                        "left = counter-clockwise (default right)")
+    parser.add_argument("--world", default="bard",
+                        help="simulator world: a shipped name (bard, bard8, lshape) or a .json "
+                        "file (default bard)")
+    parser.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
+    parser.add_argument("--seconds", type=float, default=60.0,
+                        help="length of the recording: simulated seconds in the simulator, "
+                        "wall-clock seconds on a serial robot (default 60)")
+    parser.add_argument("--out", required=True, help="trace file to write (CSV)")
+    parser.add_argument("--start", type=int, default=None, metavar="OFFICE",
+                        help="simulator: start in the corridor beside this office's door, "
+                        "facing clockwise for --side right, counter-clockwise for left "
+                        "(default: the world's first office)")
+    parser.add_argument("--pose", type=float, nargs=3, default=None,
+                        metavar=("X_MM", "Y_MM", "HEADING_DEG"),
+                        help="simulator: start at this pose instead of --start")
+    parser.add_argument("--no-noise", dest="noise", action="store_false",
+                        help="simulator: turn sensor and motor noise off")
+    parser.add_argument("--speed", type=int, nargs=2, default=(0, 0),
+                        metavar=("LEFT", "RIGHT"),
+                        help="manual: wheel speeds in speed units (1 unit = 8 mm/s)")
+    parser.add_argument("--period", type=float, default=0.05,
+                        help="manual: seconds between samples (default 0.05)")
+    parser.add_argument("--ambient", action="store_true",
+                        help="also log the 8 ambient-light readings")
+    parser.add_argument("--baud", type=int, default=None,
+                        help="serial link speed (default 9600; the simulator models its "
+                        "link time too)")
+    parser.add_argument("--calibration", default=None, metavar="JSON_FILE",
+                        help="a JSON file describing the robot's IR calibration, stored in "
+                        "the trace's metadata")
+    parser.add_argument("--quiet", action="store_true", help="no progress display")
+
+
+def _connect(args: argparse.Namespace) -> Any:
+    from bard_lab import connect
+
+    options: dict[str, Any] = {}
+    if args.baud is not None:
+        options["baud"] = args.baud
+    if args.robot != "sim":
+        return connect(args.robot, **options)
+    options.update(world=args.world, seed=args.seed, noise=args.noise)
+    if args.pose is not None:
+        options["pose"] = tuple(args.pose)
+    else:
+        from bard_lab.sim.world import World
+
+        world = World.load(args.world)
+        if not world.offices:
+            raise ValueError(f"world {world.name!r} has no offices; give --pose X Y HEADING")
+        office = world.offices[0] if args.start is None else args.start
+        options["start"] = (office, "cw" if args.side == "right" else "ccw")
+    return connect("sim", **options)
+
+
+def go_round(robot: Any, side: str, params: Any = None) -> None:
+    """Follow the wall on ``side`` for ever: past doors, round outside corners (the wall ends
+    for longer than ``door_max_gap_mm``) and inside corners (a wall ahead). Stop it with an
+    exception (the recorder's time limit, Ctrl-C)."""
+    from bard_lab.behaviors import WallFollowParams, follow_wall, turn_corner
+
+    p = params if params is not None else WallFollowParams()
+    follower = None
+    while True:
+        r = follow_wall(robot, side, until={"opening", "wall_ahead"}, max_s=None,
+                        max_mm=1e9, params=p, follower=follower, stop=False)
+        follower = r.follower
+        if r.reason == "opening":
+            gap = follow_wall(robot, side, until={"wall_back", "wall_ahead"}, max_s=None,
+                              max_mm=p.door_max_gap_mm, follower=follower, stop=False)
+            follower = gap.follower
+            if gap.reason == "wall_back":
+                continue  # a door: the wall came back
+            if gap.reason == "wall_ahead":
+                follower = turn_corner(robot, side, "inside", params=p).follower
+                continue
+            follower = turn_corner(robot, side, "outside", travelled_mm=gap.distance_mm,
+                                   params=p).follower
+        elif r.reason == "wall_ahead":
+            follower = turn_corner(robot, side, "inside", params=p).follower
+        else:  # pragma: no cover - follow_wall only stops for the reasons above
+            raise RuntimeError(f"wall following stopped unexpectedly: {r.reason}")
+
+
+class _Progress:
+    """A one-line progress display on stderr (redrawn in place on a terminal)."""
+
+    def __init__(self, seconds: float, side_sensor: int, quiet: bool) -> None:
+        self.seconds = seconds
+        self.sensor = side_sensor
+        self.quiet = quiet
+        self.tty = sys.stderr.isatty()
+        self.samples = 0
+        self.t_s = 0.0
+        self._last_shown = -1.0
+
+    def update(self, t_s: float, row: dict[str, Any]) -> None:
+        self.samples += 1
+        self.t_s = t_s
+        if self.quiet:
+            return
+        step = 0.2 if self.tty else max(self.seconds / 10, 1.0)
+        if t_s - self._last_shown < step and t_s < self.seconds:
+            return
+        self._last_shown = t_s
+        frac = min(1.0, t_s / self.seconds) if self.seconds > 0 else 1.0
+        bar = "#" * round(20 * frac)
+        beside = ""
+        key = "beside_right" if self.sensor == 5 else "beside_left"
+        if key in row:
+            beside = f"  beside: {row[key]}"
+        text = (f"[{bar:<20}] {t_s:6.1f}/{self.seconds:g} s  {self.samples} samples  "
+                f"prox{self.sensor}={row[f'prox{self.sensor}']:4d}{beside}")
+        if self.tty:
+            sys.stderr.write("\r" + text.ljust(90))
+        else:
+            sys.stderr.write(text + "\n")
+        sys.stderr.flush()
+
+    def done(self) -> None:
+        if not self.quiet and self.tty:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def record(args: argparse.Namespace, argv_text: str | None = None) -> tuple[str, int]:
+    """Run one recording as the command line asks; returns (path, samples). Raises on errors
+    (the trace keeps every sample taken before them)."""
+    from bard_lab import khepera
+    from bard_lab.behaviors import WallFollowParams, find_wall
+    from bard_lab.traces import Recorder
+
+    if args.seconds <= 0:
+        raise ValueError(f"--seconds must be positive, got {args.seconds:g}")
+    if args.period <= 0:
+        raise ValueError(f"--period must be positive, got {args.period:g}")
+    for v in args.speed:
+        if abs(v) > khepera.MAX_SPEED_UNITS:
+            raise ValueError(f"--speed {v} is out of range -127..127 speed units")
+    if args.behavior != "manual" and tuple(args.speed) != (0, 0):
+        raise ValueError("--speed is for --behavior manual only")
+    calibration = None
+    if args.calibration is not None:
+        try:
+            calibration = json.loads(Path(args.calibration).read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ValueError(f"--calibration {args.calibration}: {exc}") from None
+    params = WallFollowParams()
+    meta: dict[str, Any] = {
+        "behavior": args.behavior, "side": args.side, "seconds": args.seconds,
+        "command": argv_text,
+    }
+    if args.behavior == "manual":
+        meta.update(speed_units=list(args.speed), period_s=args.period)
+    else:
+        meta["params"] = asdict(params)
+    sensor = khepera.RIGHT_SIDE if args.side == "right" else khepera.LEFT_SIDE
+    progress = _Progress(args.seconds, sensor, args.quiet)
+    robot = _connect(args)
+    try:
+        if args.robot == "sim":
+            meta["start"] = list(args.pose) if args.pose is not None else None
+            if args.pose is None:
+                meta["start_office"] = args.start if args.start is not None \
+                    else robot.world.offices[0]
+        if calibration is not None:
+            meta["calibration"] = calibration
+        t0 = robot.time
+        end_s = t0 + args.seconds
+
+        def on_row(row: dict[str, Any]) -> None:
+            progress.update(row["t_s"] - t0, row)
+            if row["t_s"] >= end_s:
+                raise _TimeUp
+
+        with Recorder(robot, args.out, ambient=args.ambient, meta=meta, on_row=on_row) as rec:
+            bot = rec.robot
+            try:
+                if args.behavior == "manual":
+                    bot.set_speed(*args.speed)
+                    while True:
+                        bot.proximity()
+                        bot.sleep(args.period)
+                else:
+                    if args.behavior == "find-wall":
+                        find_wall(bot, args.side, params)
+                    go_round(bot, args.side, params)
+            except _TimeUp:
+                pass
+            finally:
+                try:
+                    robot.stop()
+                except Exception:  # noqa: BLE001 - an unplugged robot: the first error matters
+                    pass
+        return rec.path or args.out, rec.samples
+    finally:
+        progress.done()
+        robot.close()
+
+
+def run(args: argparse.Namespace) -> int:
+    argv_text = "bard-lab record " + " ".join(shlex.quote(a) for a in _argv(args))
+    try:
+        path, samples = record(args, argv_text)
+    except KeyboardInterrupt:
+        print(f"interrupted: the samples taken so far are in {args.out}", file=sys.stderr)
+        return 130
+    except (ValueError, TypeError, OSError) as exc:
+        print(f"bard-lab record: {exc}", file=sys.stderr)
+        if Path(args.out).exists():
+            print(f"(the samples taken before the error are in {args.out})", file=sys.stderr)
+        return 1
+    except Exception as exc:  # noqa: BLE001 - robot errors: say so, keep the partial trace
+        print(f"bard-lab record: {type(exc).__name__}: {exc}", file=sys.stderr)
+        if Path(args.out).exists():
+            print(f"(the samples taken before the error are in {args.out})", file=sys.stderr)
+        return 1
+    print(f"recorded {samples} samples to {path}")
+    return 0
+
+
+def _argv(args: argparse.Namespace) -> list[str]:
+    """The options of this recording, as a command line that repeats it."""
+    out = ["--robot", args.robot, "--behavior", args.behavior, "--side", args.side]
+    if args.robot == "sim":
+        out += ["--world", args.world, "--seed", str(args.seed)]
+        if args.pose is not None:
+            out += ["--pose", *(f"{v:g}" for v in args.pose)]
+        elif args.start is not None:
+            out += ["--start", str(args.start)]
+        if not args.noise:
+            out.append("--no-noise")
+    out += ["--seconds", f"{args.seconds:g}"]
+    if args.behavior == "manual":
+        out += ["--speed", *(str(v) for v in args.speed), "--period", f"{args.period:g}"]
+    if args.ambient:
+        out.append("--ambient")
+    if args.baud is not None:
+        out += ["--baud", str(args.baud)]
+    if args.calibration is not None:
+        out += ["--calibration", args.calibration]
+    out += ["--out", args.out]
+    return out
