@@ -1,0 +1,245 @@
+"""The Khepera I's infrared sensors in the simulator: proximity (N) and ambient light (O).
+
+Proximity model. Each of the eight sensors (poses from ``bard_lab.khepera.SENSOR_POSES``) casts
+a small fan of rays; a ray that meets a wall at distance ``d`` mm from the sensor contributes
+``weight * 1 / (1 + exp((d - d50_mm) / width_mm))`` (a smooth step: strong when close, about
+nothing beyond a few centimetres). A sensor reads ``gain * (sum of its rays)`` clipped to
+0..1023, so it saturates near a wall. ``d50_mm``, ``width_mm`` and ``gain`` are per sensor:
+the real sensors differ. The figures come from a fit to real Khepera I readings
+(``bard_lab/sim/ir_calibration.json``; ``bard-lab calibrate`` redoes the fit).
+
+Noise (when on): each reading gets Gaussian noise of ``noise_sd_counts + noise_rel * value``
+before clipping (the real sensors show sd of about 10 counts with nothing in range, so their
+far readings average about 4), and each simulated robot's sensors get their own small gain error.
+
+Ambient model: with no lamps in the worlds, every sensor reads the dark level (about 500,
+``khepera.AMBIENT_DARK``) plus a fixed per-sensor offset and a little noise.
+
+Example:
+    >>> import math, numpy as np
+    >>> from bard_lab.sim.world import World
+    >>> from bard_lab.sim.ir import IRModel
+    >>> wall = World(walls=[((0, 0), (0, 1000))])
+    >>> ir = IRModel(wall, np.random.default_rng(0), noise=False)
+    >>> near = ir.proximity(27.5 + 10, 500, math.radians(180.0))   # wall 10 mm ahead
+    >>> far = ir.proximity(27.5 + 80, 500, math.radians(180.0))
+    >>> near[2] > 900 and far[2] == 0
+    True
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import khepera
+from .world import World
+
+#: The shipped calibration table (derived figures only; see docs/simulator.md).
+CALIBRATION_PATH = Path(__file__).with_name("ir_calibration.json")
+#: Per-robot relative gain error of each sensor when noise is on (standard deviation).
+SENSOR_GAIN_SD = 0.03
+#: Per-robot ambient offset of each sensor when noise is on (counts, standard deviation).
+AMBIENT_OFFSET_SD = 6.0
+#: Ambient reading noise (counts, standard deviation).
+AMBIENT_NOISE_SD = 2.0
+#: Culling grid cell (mm).
+_CELL_MM = 25.0
+_NOISE_BLOCK = 1024
+
+
+@dataclass(frozen=True)
+class IRCalibration:
+    """The IR model's figures (one entry per sensor where a tuple has 8 values)."""
+
+    ray_offsets_deg: tuple[float, ...]
+    ray_weights: tuple[float, ...]
+    gain: tuple[float, ...]
+    d50_mm: tuple[float, ...]
+    width_mm: tuple[float, ...]
+    noise_sd_counts: float
+    noise_rel: float
+    range_mm: float
+    ambient_offsets: tuple[float, ...]
+    source: str = ""
+    fit: dict = field(default_factory=dict)
+
+    @classmethod
+    def load(cls, path: str | Path = CALIBRATION_PATH) -> IRCalibration:
+        """Read a calibration table (JSON). Example: ``IRCalibration.load().range_mm``."""
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+        model = data["model"]
+        n = khepera.SENSOR_COUNT
+        cal = cls(
+            ray_offsets_deg=tuple(float(v) for v in model["ray_offsets_deg"]),
+            ray_weights=tuple(float(v) for v in model["ray_weights"]),
+            gain=tuple(float(v) for v in model["gain"]),
+            d50_mm=tuple(float(v) for v in model["d50_mm"]),
+            width_mm=tuple(float(v) for v in model["width_mm"]),
+            noise_sd_counts=float(model["noise_sd_counts"]),
+            noise_rel=float(model["noise_rel"]),
+            range_mm=float(model["range_mm"]),
+            ambient_offsets=tuple(float(v) for v in model["ambient_offsets"]),
+            source=str(data.get("source", "")),
+            fit=dict(data.get("fit", {})),
+        )
+        for name in ("gain", "d50_mm", "width_mm", "ambient_offsets"):
+            if len(getattr(cal, name)) != n:
+                raise ValueError(f"{path}: model.{name} must have {n} values")
+        if len(cal.ray_offsets_deg) != len(cal.ray_weights):
+            raise ValueError(f"{path}: model.ray_offsets_deg and ray_weights differ in length")
+        return cal
+
+
+def ray_geometry(offsets_deg: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Ray origins and unit directions in the robot frame (complex numbers, x forward, y left),
+    sensor-major: ray ``k`` of sensor ``i`` is element ``i * len(offsets_deg) + k``."""
+    origins, dirs = [], []
+    for pose in khepera.SENSOR_POSES:
+        for off in offsets_deg:
+            a = math.radians(pose.angle_deg + off)
+            origins.append(complex(pose.x_mm, pose.y_mm))
+            dirs.append(complex(math.cos(a), math.sin(a)))
+    return np.array(origins), np.array(dirs)
+
+
+def ray_distances(o: np.ndarray, u: np.ndarray, a: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """Distance along each ray (origins ``o``, unit directions ``u``, complex) to the nearest of
+    the segments ``a`` .. ``a + e`` (complex); ``inf`` where a ray meets none."""
+    ao = (a[None, :] - o[:, None]).conj()
+    den = (u.conj()[:, None] * e[None, :]).imag
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (ao * e[None, :]).imag / den
+        s = (ao * u[:, None]).imag / den
+    hit = (t > 0.0) & (s >= 0.0) & (s <= 1.0)
+    return np.where(hit, t, np.inf).min(axis=1)
+
+
+class IRModel:
+    """Proximity and ambient readings for a robot in ``world``.
+
+    ``proximity(x_mm, y_mm, theta_rad)`` computes all eight readings at one pose (the
+    SimRobot calls it at most once per 20 ms refresh). ``rng`` supplies all noise.
+    """
+
+    def __init__(self, world: World, rng: np.random.Generator, noise: bool = True,
+                 calibration: IRCalibration | None = None) -> None:
+        self.world = world
+        self.noise = noise
+        self.cal = calibration or IRCalibration.load()
+        cal = self.cal
+        k = len(cal.ray_offsets_deg)
+        self._n_rays = k
+        self._local_o, self._local_u = ray_geometry(cal.ray_offsets_deg)
+        rep = lambda v: np.repeat(np.asarray(v, dtype=float), k)  # noqa: E731
+        self._d50 = rep(cal.d50_mm)
+        self._inv_width = 1.0 / rep(cal.width_mm)
+        gain = np.asarray(cal.gain, dtype=float)
+        amb = khepera.AMBIENT_DARK + np.asarray(cal.ambient_offsets, dtype=float)
+        self._rng = rng
+        if noise:
+            gain = gain * (1.0 + SENSOR_GAIN_SD * rng.standard_normal(khepera.SENSOR_COUNT))
+            amb = amb + AMBIENT_OFFSET_SD * rng.standard_normal(khepera.SENSOR_COUNT)
+        # weight matrix: rays -> sensors, gains folded in
+        w = np.zeros((khepera.SENSOR_COUNT * k, khepera.SENSOR_COUNT))
+        for i in range(khepera.SENSOR_COUNT):
+            w[i * k:(i + 1) * k, i] = np.asarray(cal.ray_weights) * gain[i]
+        self._weights = w
+        self._ambient = amb
+        self._noise_block = np.zeros((0, khepera.SENSOR_COUNT))
+        self._noise_i = 0
+        self._zero = [0] * khepera.SENSOR_COUNT
+        # reach of a ray from the robot centre where the response is still above 0.5 count
+        resp_floor = 0.5 / max(max(cal.gain), 1.0)
+        d_cut = max(d + w_ * math.log(1.0 / resp_floor) for d, w_ in zip(cal.d50_mm, cal.width_mm,
+                                                                         strict=True))
+        sensor_r = max(math.hypot(p.x_mm, p.y_mm) for p in khepera.SENSOR_POSES)
+        self.reach_mm = sensor_r + d_cut
+        self._build_cull_grid()
+
+    @property
+    def range_mm(self) -> float:
+        """Gap (body to wall) beyond which a wall gives no reading above the noise, mm."""
+        return self.cal.range_mm
+
+    def _build_cull_grid(self) -> None:
+        walls = np.asarray(self.world.walls, dtype=float)
+        self._all_a = walls[:, 0, 0] + 1j * walls[:, 0, 1]
+        self._all_e = (walls[:, 1, 0] - walls[:, 0, 0]) + 1j * (walls[:, 1, 1] - walls[:, 0, 1])
+        x0, y0, x1, y1 = self.world.bounds
+        pad = 150.0
+        self._gx0, self._gy0 = x0 - pad, y0 - pad
+        self._gnx = int(math.ceil((x1 - x0 + 2 * pad) / _CELL_MM))
+        self._gny = int(math.ceil((y1 - y0 + 2 * pad) / _CELL_MM))
+        cx = self._gx0 + (np.arange(self._gnx) + 0.5) * _CELL_MM
+        cy = self._gy0 + (np.arange(self._gny) + 0.5) * _CELL_MM
+        px, py = np.meshgrid(cx, cy, indexing="ij")
+        px, py = px.ravel(), py.ravel()
+        ax, ay = walls[:, 0, 0], walls[:, 0, 1]
+        ex, ey = walls[:, 1, 0] - ax, walls[:, 1, 1] - ay
+        dx = px[:, None] - ax[None, :]
+        dy = py[:, None] - ay[None, :]
+        s = np.clip((dx * ex + dy * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+        dist = np.hypot(dx - s * ex, dy - s * ey)
+        near = dist <= self.reach_mm + _CELL_MM * math.sqrt(0.5) + 1.0
+        cache: dict[bytes, tuple[np.ndarray, np.ndarray] | None] = {}
+        cells: list[tuple[np.ndarray, np.ndarray] | None] = []
+        for row in near:
+            key = row.tobytes()
+            if key not in cache:
+                idx = np.flatnonzero(row)
+                cache[key] = (self._all_a[idx], self._all_e[idx]) if idx.size else None
+            cells.append(cache[key])
+        self._cells = cells
+
+    def _candidates(self, x_mm: float, y_mm: float) -> tuple[np.ndarray, np.ndarray] | None:
+        i = int((x_mm - self._gx0) / _CELL_MM)
+        j = int((y_mm - self._gy0) / _CELL_MM)
+        if 0 <= i < self._gnx and 0 <= j < self._gny:
+            return self._cells[i * self._gny + j]
+        return (self._all_a, self._all_e)
+
+    def _next_noise(self) -> np.ndarray:
+        if self._noise_i >= len(self._noise_block):
+            self._noise_block = self._rng.standard_normal((_NOISE_BLOCK, khepera.SENSOR_COUNT))
+            self._noise_i = 0
+        row = self._noise_block[self._noise_i]
+        self._noise_i += 1
+        return row
+
+    def expected(self, x_mm: float, y_mm: float, theta_rad: float) -> np.ndarray:
+        """The noise-free response (float, before clipping) of the 8 sensors at a pose."""
+        cand = self._candidates(x_mm, y_mm)
+        if cand is None:
+            return np.zeros(khepera.SENSOR_COUNT)
+        rot = complex(math.cos(theta_rad), math.sin(theta_rad))
+        o = complex(x_mm, y_mm) + rot * self._local_o
+        u = rot * self._local_u
+        d = ray_distances(o, u, cand[0], cand[1])
+        resp = 1.0 / (1.0 + np.exp((d - self._d50) * self._inv_width))
+        return resp @ self._weights
+
+    def proximity(self, x_mm: float, y_mm: float, theta_rad: float) -> list[int]:
+        """The 8 proximity readings (ints 0..1023, K-Team order) for a robot at this pose."""
+        cand = self._candidates(x_mm, y_mm)
+        if cand is None:
+            if not self.noise:
+                return list(self._zero)
+            value = np.zeros(khepera.SENSOR_COUNT)
+        else:
+            value = self.expected(x_mm, y_mm, theta_rad)
+        if self.noise:
+            value = value + (self.cal.noise_sd_counts + self.cal.noise_rel * value) * \
+                self._next_noise()
+        return np.rint(np.clip(value, 0.0, khepera.SENSOR_MAX)).astype(int).tolist()
+
+    def ambient(self) -> list[int]:
+        """The 8 ambient readings (ints, about 500 in the dark)."""
+        value = self._ambient
+        if self.noise:
+            value = value + AMBIENT_NOISE_SD * self._next_noise()
+        return np.rint(np.clip(value, 0.0, khepera.SENSOR_MAX)).astype(int).tolist()

@@ -1,0 +1,278 @@
+"""The robot's body in a pymunk space: differential drive with imperfect motors, wall collisions.
+
+The body is a 55 mm disc on two wheels 53 mm apart (``bard_lab.khepera``). Each wheel's motor
+holds the commanded speed (as the Khepera's speed controller does), with a little random error
+every step; the wheel's ground speed differs from what its encoder counts by a fixed per-wheel
+gain error (think: slightly different wheel diameters), so an open-loop straight line drifts and
+odometry slowly disagrees with the true pose, as on the real robot (the BARD paper's
+experience). Encoders count the wheel travel the body really makes along its heading: a robot
+pushed against a wall stalls, its counters stop.
+
+Time advances in fixed steps of ``DT_S`` (10 ms); each step moves the body by its wheel
+speeds. Near a wall, pymunk finds the contacts between the body (a circle) and the wall
+segments, and the step resolves them: the body is pushed back out along the contact normal and
+Coulomb friction is taken off its sliding, so it stops when it drives into a wall nearly
+head-on and slides along the wall otherwise; it never passes through. (Far from every wall,
+checked with a precomputed clearance grid, no contact can happen and pymunk is skipped.)
+
+Example:
+    >>> import numpy as np
+    >>> from bard_lab.sim.world import World
+    >>> body = Body(World.load("bard"), (620.5, 679.5, 0.0), np.random.default_rng(0), noise=False)
+    >>> body.set_wheels(10, 10)          # speed units
+    >>> body.advance_to(1.0)
+    >>> round(body.x_mm, 1), body.counts()
+    (700.5, (1000, 1000))
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pymunk
+
+from .. import khepera
+from .world import World
+
+#: Physics step (s). Two steps per 20 ms IR refresh; at 127 units the body moves 10 mm a step.
+DT_S = 0.010
+#: Per-wheel gain error (ground speed / encoder speed - 1), standard deviation, fixed per robot.
+GAIN_ERROR_SD = 0.015
+#: Per-step relative speed error of each motor, standard deviation.
+SPEED_NOISE_SD = 0.05
+#: Friction coefficient robot/wall: driving into a wall at less than atan(0.2) = 11 degrees
+#: from head-on, the robot stops; at a shallower angle it slides along the wall.
+WALL_FRICTION = 0.2
+#: Keep pymunk steps for anything within this of a wall (mm, beyond the step's travel).
+_CONTACT_MARGIN_MM = 2.0
+#: Clearance grid cell size (mm).
+_CELL_MM = 10.0
+#: Rounds of contact resolution per step (two walls at an inside corner need two).
+_CONTACT_ITERATIONS = 4
+_NOISE_BLOCK = 8192
+
+
+class Body:
+    """The simulated Khepera's body and drive in a world.
+
+    ``pose`` is (x_mm, y_mm, heading_deg). ``rng`` supplies every random number (gain errors
+    and speed noise), so a seeded generator gives a bit-for-bit repeatable run.
+    """
+
+    def __init__(self, world: World, pose: tuple[float, float, float],
+                 rng: np.random.Generator, noise: bool = True, dt_s: float = DT_S) -> None:
+        self.world = world
+        self.dt_s = dt_s
+        self.noise = noise
+        self._rng = rng
+        x, y, heading_deg = pose
+        self.x_mm = float(x)
+        self.y_mm = float(y)
+        self.theta = math.radians(heading_deg)
+        self.steps = 0
+        #: Steps per sensor refresh, and the pose at the latest refresh (sensors see that pose).
+        self.refresh_steps = max(1, round(khepera.IR_REFRESH_S / dt_s))
+        self.refresh_pose = (self.x_mm, self.y_mm, self.theta)
+        if noise:
+            g = rng.normal(0.0, GAIN_ERROR_SD, 2)
+            self.gain_left, self.gain_right = 1.0 + float(g[0]), 1.0 + float(g[1])
+        else:
+            self.gain_left = self.gain_right = 1.0
+        self._noise: list[float] = []
+        self._noise_i = 0
+        self._cmd_left_mm_s = 0.0
+        self._cmd_right_mm_s = 0.0
+        self._pulses_left = 0.0
+        self._pulses_right = 0.0
+        self._last_dl_pulses = 0.0
+        self._last_dr_pulses = 0.0
+        self._half_base = khepera.WHEEL_BASE_MM / 2
+        self._build_space()
+        self._build_clearance_grid()
+
+    # ---- set-up ------------------------------------------------------------------------------
+    def _build_space(self) -> None:
+        space = pymunk.Space()
+        space.gravity = (0.0, 0.0)
+        space.collision_slop = 0.1
+        for a, b in self.world.walls:
+            seg = pymunk.Segment(space.static_body, a, b, 0.0)
+            seg.friction = WALL_FRICTION
+            seg.elasticity = 0.0
+            space.add(seg)
+        mass = khepera.MASS_G / 1000.0
+        moment = pymunk.moment_for_circle(mass, 0, khepera.RADIUS_MM)
+        body = pymunk.Body(mass, moment)
+        body.position = (self.x_mm, self.y_mm)
+        body.angle = self.theta
+        shape = pymunk.Circle(body, khepera.RADIUS_MM)
+        shape.friction = WALL_FRICTION
+        shape.elasticity = 0.0
+        space.add(body, shape)
+        self.space = space
+        self._pm_body = body
+        self._pm_shape = shape
+
+    def _build_clearance_grid(self) -> None:
+        """A lower bound of the distance to the nearest wall for every 10 mm cell."""
+        x0, y0, x1, y1 = self.world.bounds
+        pad = 100.0
+        self._gx0, self._gy0 = x0 - pad, y0 - pad
+        self._gnx = int(math.ceil((x1 - x0 + 2 * pad) / _CELL_MM))
+        self._gny = int(math.ceil((y1 - y0 + 2 * pad) / _CELL_MM))
+        cx = self._gx0 + (np.arange(self._gnx) + 0.5) * _CELL_MM
+        cy = self._gy0 + (np.arange(self._gny) + 0.5) * _CELL_MM
+        px, py = np.meshgrid(cx, cy, indexing="ij")
+        d = distance_to_walls(px.ravel(), py.ravel(), self.world)
+        self._grid = (d - _CELL_MM * math.sqrt(0.5)).tolist()
+
+    def clearance_bound_mm(self) -> float:
+        """A lower bound of the distance from the centre to the nearest wall."""
+        i = int((self.x_mm - self._gx0) / _CELL_MM)
+        j = int((self.y_mm - self._gy0) / _CELL_MM)
+        if 0 <= i < self._gnx and 0 <= j < self._gny:
+            return self._grid[i * self._gny + j]
+        return float(distance_to_walls(np.array([self.x_mm]), np.array([self.y_mm]),
+                                       self.world)[0])
+
+    # ---- commands and readings ---------------------------------------------------------------
+    def set_wheels(self, left_units: int, right_units: int) -> None:
+        """Command the wheel speeds (Khepera speed units), from the next step on."""
+        self._cmd_left_mm_s = left_units * khepera.SPEED_UNIT_MM_S
+        self._cmd_right_mm_s = right_units * khepera.SPEED_UNIT_MM_S
+
+    def counts(self) -> tuple[int, int]:
+        """Encoder counters (left, right), whole pulses."""
+        return (math.floor(self._pulses_left + 0.5), math.floor(self._pulses_right + 0.5))
+
+    def reset_counts(self) -> None:
+        """Set both counters to 0."""
+        self._pulses_left = 0.0
+        self._pulses_right = 0.0
+
+    def wheel_speeds_units(self) -> tuple[int, int]:
+        """Speeds the encoders measured over the last step, in speed units (pulses / 10 ms)."""
+        scale = 0.010 / self.dt_s
+        return (round(self._last_dl_pulses * scale), round(self._last_dr_pulses * scale))
+
+    @property
+    def heading_deg(self) -> float:
+        """Heading in degrees, 0..360, counter-clockwise from +x."""
+        return math.degrees(self.theta) % 360.0
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time of the body's state (a whole number of steps)."""
+        return self.steps * self.dt_s
+
+    def place(self, x_mm: float, y_mm: float, heading_deg: float) -> None:
+        """Put the body at a pose (no collision check; see SimRobot for the checked version)."""
+        self.x_mm, self.y_mm, self.theta = float(x_mm), float(y_mm), math.radians(heading_deg)
+        self._pm_body.position = (self.x_mm, self.y_mm)
+        self._pm_body.angle = self.theta
+        self._pm_body.velocity = (0.0, 0.0)
+        self._pm_body.angular_velocity = 0.0
+        self.refresh_pose = (self.x_mm, self.y_mm, self.theta)
+
+    # ---- stepping ------------------------------------------------------------------------------
+    def _gauss(self) -> float:
+        if self._noise_i >= len(self._noise):
+            self._noise = self._rng.standard_normal(_NOISE_BLOCK).tolist()
+            self._noise_i = 0
+        value = self._noise[self._noise_i]
+        self._noise_i += 1
+        return value
+
+    def _resolve_contacts(self, x0: float, y0: float) -> None:
+        """Push the body out of any wall pymunk finds it overlapping, along the contact normal,
+        and take Coulomb friction off the step's sliding (the body stops when it drives into
+        a wall nearly head-on, and slides along it otherwise)."""
+        body, shape, space = self._pm_body, self._pm_shape, self.space
+        x1, y1 = self.x_mm, self.y_mm
+        for _ in range(_CONTACT_ITERATIONS):
+            body.position = (x1, y1)
+            shape.cache_bb()
+            deepest = 0.0
+            normal = None
+            for hit in space.shape_query(shape):
+                cps = hit.contact_point_set
+                for point in cps.points:
+                    if point.distance < deepest:
+                        deepest, normal = point.distance, cps.normal
+            if normal is None:
+                break
+            nx, ny = normal.x, normal.y
+            depth = -deepest
+            x1 -= nx * depth
+            y1 -= ny * depth
+            # friction: shorten the step's sliding (tangential) part by mu * depth
+            dx, dy = x1 - x0, y1 - y0
+            along = dx * nx + dy * ny
+            tx, ty = dx - along * nx, dy - along * ny
+            slide = math.hypot(tx, ty)
+            if slide > 0.0:
+                keep = max(0.0, slide - WALL_FRICTION * depth) / slide
+                x1 = x0 + along * nx + tx * keep
+                y1 = y0 + along * ny + ty * keep
+        self.x_mm, self.y_mm = x1, y1
+
+    def advance_to(self, t_s: float) -> None:
+        """Run whole steps until the body's time is the last step at or before ``t_s``."""
+        target = math.floor(t_s / self.dt_s + 1e-9)
+        n = target - self.steps
+        if n > 0:
+            self.step(n)
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` fixed steps."""
+        dt = self.dt_s
+        cl, cr = self._cmd_left_mm_s, self._cmd_right_mm_s
+        hb = self._half_base
+        ppm = 1.0 / khepera.MM_PER_PULSE
+        radius = khepera.RADIUS_MM
+        refresh = self.refresh_steps
+        for _ in range(n):
+            if cl == 0.0 and cr == 0.0:
+                self._last_dl_pulses = self._last_dr_pulses = 0.0
+                self.steps += 1
+                if self.steps % refresh == 0:
+                    self.refresh_pose = (self.x_mm, self.y_mm, self.theta)
+                continue
+            if self.noise:
+                el = cl * (1.0 + SPEED_NOISE_SD * self._gauss())
+                er = cr * (1.0 + SPEED_NOISE_SD * self._gauss())
+            else:
+                el, er = cl, cr
+            gl, gr = el * self.gain_left, er * self.gain_right
+            v = 0.5 * (gl + gr)
+            w = (gr - gl) / (2.0 * hb)
+            x0, y0, th0 = self.x_mm, self.y_mm, self.theta
+            c, s = math.cos(th0), math.sin(th0)
+            self.x_mm = x0 + v * c * dt
+            self.y_mm = y0 + v * s * dt
+            self.theta = th0 + w * dt
+            if self.clearance_bound_mm() - abs(v) * dt <= radius + _CONTACT_MARGIN_MM:
+                self._resolve_contacts(x0, y0)
+            # the encoders see the wheels' travel along the heading (no lateral slip)
+            ds = (self.x_mm - x0) * c + (self.y_mm - y0) * s
+            dth = (self.theta - th0) * hb
+            dl = (ds - dth) * ppm / self.gain_left
+            dr = (ds + dth) * ppm / self.gain_right
+            self._pulses_left += dl
+            self._pulses_right += dr
+            self._last_dl_pulses, self._last_dr_pulses = dl, dr
+            self.steps += 1
+            if self.steps % refresh == 0:
+                self.refresh_pose = (self.x_mm, self.y_mm, self.theta)
+
+
+def distance_to_walls(px: np.ndarray, py: np.ndarray, world: World) -> np.ndarray:
+    """Distance from each point to the nearest wall of ``world`` (vectorised), mm."""
+    w = np.asarray(world.walls, dtype=float)  # (W, 2, 2)
+    ax, ay = w[:, 0, 0], w[:, 0, 1]
+    ex, ey = w[:, 1, 0] - ax, w[:, 1, 1] - ay
+    dx = px[:, None] - ax[None, :]
+    dy = py[:, None] - ay[None, :]
+    s = np.clip((dx * ex + dy * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+    return np.hypot(dx - s * ex, dy - s * ey).min(axis=1)
