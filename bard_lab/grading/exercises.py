@@ -1,0 +1,240 @@
+"""The graded exercises: their parameters, test groups, reference solutions and explanations.
+
+Each exercise has a few *test groups* (one Gradescope test each), one per rule or situation of
+its contract, so a failure says which rule was missed. Expected answers come from the kit's
+reference solutions (:mod:`bard_lab.planner`, :mod:`bard_lab.topomap`, :mod:`bard_lab.detect`),
+run in the grading process only; the ``explain_*`` functions here derive, independently, which
+rule applies and say why in words a student understands.
+
+Example:
+    >>> explain_plan_next(103, "cw", {102: 1, 104: 1}, [101, 102, 103, 104]).rule
+    4
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class Group:
+    """One test group: a key, a title shown to students, the rule in words."""
+
+    key: str
+    title: str
+    rule: str
+
+
+@dataclass(frozen=True)
+class Exercise:
+    """A graded function: its name, parameter names, points and test groups."""
+
+    name: str
+    params: tuple[str, ...]
+    points: float
+    groups: tuple[Group, ...]
+
+    def group(self, key: str) -> Group:
+        for g in self.groups:
+            if g.key == key:
+                return g
+        raise KeyError(f"{self.name} has no test group {key!r}")
+
+    def reference(self) -> Callable[..., Any]:
+        """The kit's reference solution (imported on first use)."""
+        if self.name in ("plan_next", "plan_route"):
+            from .. import planner
+
+            return getattr(planner, self.name)
+        if self.name == "ring_distance":
+            from ..topomap import ring_distance
+
+            return ring_distance
+        from ..detect import detect_openings
+
+        return detect_openings
+
+
+_BAD = Group(
+    "bad", "bad input raises ValueError",
+    "Bad input must raise ValueError with a message naming the problem: an office or `here` "
+    "not on the ring, a heading other than 'cw'/'ccw', a negative or non-integer count, no "
+    "message at all, a ring with repeated offices, an empty ring.",
+)
+
+EXERCISES: dict[str, Exercise] = {
+    "plan_next": Exercise("plan_next", ("here", "heading", "mail", "ring"), 40, (
+        Group("rule1", "rule 1: one message", "Rule 1: with one message, go directly to its "
+              "office (the shorter way round)."),
+        Group("rule2", "rule 2: the nearest destination", "Rule 2: if one destination is "
+              "nearer than any other (fewer steps, the shorter way round), go there."),
+        Group("rule3", "rule 3: equally near, more messages", "Rule 3: if the two nearest "
+              "destinations are equally near, go to the one with more messages."),
+        Group("rule4", "rule 4: equally near, same count: keep your heading", "Rule 4: if "
+              "they are equally near with the same number of messages, go to the one in the "
+              "direction the robot is moving."),
+        Group("wrap", "distances wrap around the ring", "The ring is circular: after its "
+              "last office comes its first, so the shorter way may cross the list's ends."),
+        Group("here", "mail for the robot's own office", "The robot's own office is 0 steps "
+              "away, so its mail comes first; the heading stays as it is."),
+        Group("across", "the office straight across", "When both ways round are equally "
+              "long (the office straight across the ring), keep the current heading."),
+        Group("zero", "offices with 0 messages are ignored", "A count of 0 means no mail for "
+              "that office: ignore it."),
+        Group("large", "large, shuffled rings and many messages", "Office numbers need not "
+              "be in order or consecutive: the ring list gives the clockwise order."),
+        _BAD,
+    )),
+    "plan_route": Exercise("plan_route", ("here", "heading", "mail", "ring"), 20, (
+        Group("single", "one destination", "A bag for one office is one visit."),
+        Group("several", "several stops", "Apply plan_next, deliver all the chosen office's "
+              "mail, move there with the new heading, and plan again until the bag is empty."),
+        Group("ties", "ties on the way", "Each step uses plan_next's tie rules from the "
+              "robot's new office and heading."),
+        Group("here", "mail for the starting office", "Mail for the starting office is the "
+              "first stop, keeping the heading."),
+        Group("zero", "offices with 0 messages are ignored", "Offices with a count of 0 are "
+              "never visited."),
+        Group("large", "large, shuffled rings", "Office numbers need not be in order."),
+        _BAD,
+    )),
+    "ring_distance": Exercise("ring_distance", ("here", "dest", "ring"), 20, (
+        Group("same", "same office: (0, 0)", "Both counts are 0 when dest == here."),
+        Group("neighbours", "offices next door", "The office next door is 1 step away one "
+              "way and len(ring) - 1 the other way."),
+        Group("wrap", "distances wrap around the ring", "Counting clockwise from the last "
+              "office of the list goes on at the first; cw + ccw == len(ring) for dest != here."),
+        Group("large", "large, shuffled rings", "The list order is the clockwise order, "
+              "whatever the office numbers."),
+        Group("bad", "bad input raises ValueError", "An office not on the ring, a ring with "
+              "repeated offices or an empty ring raises ValueError."),
+    )),
+    "detect_openings": Exercise("detect_openings", ("readings", "threshold", "rearm"), 20, (
+        Group("clean", "clean doors and corners", "An opening starts at sample i when "
+              "readings[i-1] - readings[i] > threshold while the detector is armed."),
+        Group("noisy", "noisy traces", "Noise is only an opening when a step's drop is more "
+              "than the threshold; the definition is applied as it is."),
+        Group("drift", "slow drift is not an opening", "A reading that falls a little at each "
+              "step never drops by more than the threshold in one step: no opening."),
+        Group("rearm_default", "re-arming (default rearm = threshold)", "After a detection "
+              "the detector is disarmed until a reading is at least rearm (by default equal "
+              "to threshold); the sample that re-arms it cannot itself be a detection."),
+        Group("rearm_level", "an explicit rearm level", "With rearm given, the detector stays "
+              "disarmed until a reading is at least rearm."),
+        Group("edges", "edge cases", "No readings or one reading: no opening. A drop equal to "
+              "the threshold is not an opening (it must be more). Index 0 never is."),
+        Group("bad", "bad input raises ValueError", "A negative threshold or a value that is "
+              "not finite (nan, inf) raises ValueError."),
+    )),
+}
+
+
+def exercise(name: str) -> Exercise:
+    """The exercise called ``name``; ValueError naming the known ones otherwise."""
+    try:
+        return EXERCISES[name]
+    except KeyError:
+        known = ", ".join(EXERCISES)
+        raise ValueError(f"unknown exercise {name!r}: choose one of {known}") from None
+
+
+# ---- explanations (independent of the reference solutions) --------------------------------
+def steps(here: int, dest: int, ring: Sequence[int]) -> tuple[int, int]:
+    """(clockwise, counter-clockwise) steps from ``here`` to ``dest`` on ``ring``."""
+    ring = list(ring)
+    n, i, j = len(ring), ring.index(here), ring.index(dest)
+    return (j - i) % n, (i - j) % n
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What the planner rules choose, which rule decided, and why (in words)."""
+
+    office: int
+    heading: str
+    rule: int
+    why: str
+
+
+def _way(here: int, office: int, heading: str, ring: Sequence[int]) -> tuple[str, str]:
+    cw, ccw = steps(here, office, ring)
+    if office == here:
+        return heading, "it is the robot's own office, so the heading stays"
+    if cw == ccw:
+        return heading, f"both ways are {cw} steps, so the robot keeps heading {heading!r}"
+    way = "cw" if cw < ccw else "ccw"
+    return way, f"{min(cw, ccw)} steps {way} is shorter than {max(cw, ccw)} the other way"
+
+
+def explain_plan_next(
+    here: int, heading: str, mail: Mapping[int, int], ring: Sequence[int]
+) -> Decision:
+    """Apply the four rules to valid input and say which one decided, and why."""
+    bag = {int(o): int(c) for o, c in mail.items() if c > 0}
+
+    def dist(office: int) -> int:
+        return min(steps(here, office, ring))
+
+    def finish(office: int, rule: int, reason: str) -> Decision:
+        way, how = _way(here, office, heading, ring)
+        return Decision(office, way, rule, f"{reason}; {how}.")
+
+    if sum(bag.values()) == 1:
+        (office,) = bag
+        return finish(office, 1, f"there is one message, for {office}, so go there")
+    near = min(dist(o) for o in bag)
+    tied = sorted(o for o in bag if dist(o) == near)
+    if len(tied) == 1:
+        office = tied[0]
+        others = ", ".join(f"{o}: {dist(o)}" for o in sorted(bag) if o != office)
+        return finish(office, 2, f"{office} is {near} steps away, nearer than any other "
+                                 f"destination ({others})")
+    a, b = tied
+    if bag[a] != bag[b]:
+        office = a if bag[a] > bag[b] else b
+        return finish(office, 3, f"{a} and {b} are both {near} steps away; {office} has more "
+                                 f"messages ({bag[a]} vs {bag[b]})")
+    ahead = [o for o in tied if steps(here, o, ring)[0 if heading == "cw" else 1] == near][0]
+    return Decision(ahead, heading, 4,
+                    f"{a} and {b} are both {near} steps away with {bag[a]} message(s) each, so "
+                    f"the robot goes the way it is heading ({heading!r}): {ahead}.")
+
+
+def explain_route(
+    here: int, heading: str, mail: Mapping[int, int], ring: Sequence[int]
+) -> list[Decision]:
+    """The decisions of each step of ``plan_route`` on valid input."""
+    bag = {int(o): int(c) for o, c in mail.items() if c > 0}
+    out = []
+    while bag:
+        d = explain_plan_next(here, heading, bag, ring)
+        out.append(d)
+        del bag[d.office]
+        here, heading = d.office, d.heading
+    return out
+
+
+def detector_states(
+    readings: Sequence[float], threshold: float, rearm: float | None
+) -> list[tuple[bool, int | None]]:
+    """For each sample: (armed before it, index of the detection that disarmed it or None)."""
+    again = threshold if rearm is None else rearm
+    armed, last = True, None
+    out = []
+    for i, value in enumerate(readings):
+        out.append((armed, last))
+        if i == 0:
+            continue
+        if armed:
+            if readings[i - 1] - value > threshold:
+                armed, last = False, i
+        elif value >= again:
+            armed = True
+    return out
+
+
+def detect_no_rearm(readings: Sequence[float], threshold: float) -> list[int]:
+    """Every sample whose drop is more than the threshold (a detector that never disarms)."""
+    return [i for i in range(1, len(readings)) if readings[i - 1] - readings[i] > threshold]

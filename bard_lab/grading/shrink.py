@@ -1,0 +1,138 @@
+"""Shrink a failing case to a minimal counterexample.
+
+Given a case the student's function fails, try smaller variants (fewer offices on the ring,
+fewer destinations, fewer messages, office numbers renamed 101, 102, ...; for the detector a
+shorter trace) and keep any that still fails, until none does or the budget of calls runs
+out. Each variant's expected answer comes from the reference solution again, and a variant
+must stay in the same class (good input stays good, bad input stays bad).
+
+Example:
+    >>> from bard_lab.grading.cases import make_case
+    >>> case = make_case("ring_distance", "large", (5, 9, list(range(1, 30))))
+    >>> wrong = lambda c: c.args[0] != c.args[1]           # "fails" whenever here != dest
+    >>> small = shrink(case, wrong)
+    >>> len(small.args[2])
+    2
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Callable, Iterator
+
+from .cases import Case, Raises, make_case
+from .errors import GraderError
+
+
+def _planner_variants(args: tuple) -> Iterator[tuple]:
+    here, heading, mail, ring = args
+    items = dict(mail)
+    for office in list(ring):
+        if office == here:
+            continue
+        smaller = {o: c for o, c in items.items() if o != office}
+        yield here, heading, smaller, [o for o in ring if o != office]
+    for office in list(items):
+        yield here, heading, {o: c for o, c in items.items() if o != office}, list(ring)
+    for office, count in items.items():
+        if isinstance(count, int) and not isinstance(count, bool) and count > 1:
+            for smaller_count in sorted({1, count - 1}):
+                yield here, heading, {**items, office: smaller_count}, list(ring)
+    if isinstance(mail, Counter):
+        yield here, heading, dict(mail), list(ring)
+
+
+def _renamed_planner(args: tuple) -> tuple | None:
+    here, heading, mail, ring = args
+    if len(set(ring)) != len(ring) or ring == [101 + k for k in range(len(ring))]:
+        return None
+    names = {o: 101 + k for k, o in enumerate(ring)}
+    if here not in names or any(o not in names for o in mail):
+        return None
+    return names[here], heading, {names[o]: c for o, c in mail.items()}, \
+        [names[o] for o in ring]
+
+
+def _distance_variants(args: tuple) -> Iterator[tuple]:
+    here, dest, ring = args
+    for office in list(ring):
+        if office not in (here, dest):
+            yield here, dest, [o for o in ring if o != office]
+
+
+def _renamed_distance(args: tuple) -> tuple | None:
+    here, dest, ring = args
+    if len(set(ring)) != len(ring) or ring == [101 + k for k in range(len(ring))]:
+        return None
+    names = {o: 101 + k for k, o in enumerate(ring)}
+    if here not in names or dest not in names:
+        return None
+    return names[here], names[dest], [names[o] for o in ring]
+
+
+def _trace_variants(args: tuple) -> Iterator[tuple]:
+    readings, threshold, rearm = args
+    values = list(readings.tolist() if hasattr(readings, "tolist") else readings)
+    n = len(values)
+    size = n // 2
+    while size >= 1:
+        for start in range(0, n - size + 1, size):
+            yield values[:start] + values[start + size:], threshold, rearm
+        size //= 2
+    if not isinstance(readings, list):
+        yield values, threshold, rearm
+
+
+def _variants(case: Case) -> Iterator[tuple]:
+    if case.exercise in ("plan_next", "plan_route"):
+        return _planner_variants(case.args)
+    if case.exercise == "ring_distance":
+        return _distance_variants(case.args)
+    return _trace_variants(case.args)
+
+
+def _rename(case: Case) -> tuple | None:
+    if case.exercise in ("plan_next", "plan_route"):
+        return _renamed_planner(case.args)
+    if case.exercise == "ring_distance":
+        return _renamed_distance(case.args)
+    return None
+
+
+def _candidate(case: Case, args: tuple) -> Case | None:
+    try:
+        new = make_case(case.exercise, case.group, args, f"{case.name} (shrunk)")
+    except GraderError:
+        return None
+    if isinstance(new.expected, Raises) != isinstance(case.expected, Raises):
+        return None
+    return new
+
+
+def shrink(case: Case, fails: Callable[[Case], bool], budget: int = 60) -> Case:
+    """The smallest variant of ``case`` found for which ``fails`` is still true.
+
+    ``fails`` runs the student's function on a candidate and says whether it still fails;
+    at most ``budget`` candidates are tried.
+    """
+    calls = 0
+    current = case
+    improved = True
+    while improved and calls < budget:
+        improved = False
+        for args in _variants(current):
+            if calls >= budget:
+                break
+            candidate = _candidate(current, args)
+            if candidate is None:
+                continue
+            calls += 1
+            if fails(candidate):
+                current, improved = candidate, True
+                break
+    renamed = _rename(current)
+    if renamed is not None and calls < budget:
+        candidate = _candidate(current, renamed)
+        if candidate is not None and fails(candidate):
+            current = candidate
+    return current
