@@ -428,7 +428,8 @@ KHEPERA = Profile(
     reply_end=b"\r\n",
     error_letter="z",
     error_texts={"protocol": "Protocol error", "unknown": "Command not found",
-                 "turret": "Turret order not supported"},
+                 "turret": "Turret order not supported",
+                 "busy": "Busy, one client at a time"},
     bare_errors=("Command not found",),
 )
 
