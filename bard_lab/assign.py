@@ -49,6 +49,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import BardLabError
+from .grading.errors import NotDoneYet as _GradingNotDoneYet
 
 BEGIN_MARKER = "### BEGIN SOLUTION"
 END_MARKER = "### END SOLUTION"
@@ -56,10 +57,11 @@ END_MARKER = "### END SOLUTION"
 _DEF = re.compile(r"^(?P<indent>[ \t]*)(?:async[ \t]+)?def[ \t]+(?P<name>\w+)")
 
 
-class NotDoneYet(BardLabError, NotImplementedError):
+class NotDoneYet(_GradingNotDoneYet, BardLabError):
     """Raised by an exercise stub in a student notebook: the exercise is not written yet.
 
-    It is a ``NotImplementedError`` too, so any code that catches that catches this.
+    It is the grader's :class:`bard_lab.grading.NotDoneYet` (so ``check`` reports "not done
+    yet") with a friendlier message, and a ``NotImplementedError`` too.
 
     Example:
         >>> try:
@@ -70,11 +72,12 @@ class NotDoneYet(BardLabError, NotImplementedError):
     """
 
     def __init__(self, exercise: str) -> None:
+        super().__init__(str(exercise))
         self.exercise = str(exercise)
-        super().__init__(
+        self.args = (
             f"{self.exercise} is not done yet: replace the line "
             f"`raise NotDoneYet(\"{self.exercise}\")` in its cell with your code, run that cell "
-            "again, then run the check below it."
+            "again, then run the check below it.",
         )
 
 

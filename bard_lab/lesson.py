@@ -26,6 +26,7 @@ from collections.abc import Callable
 from typing import Any
 
 from .assign import NotDoneYet
+from .grading.errors import NotDoneYet as _AnyNotDoneYet
 
 #: Environment variable that shortens the notebooks' simulations (the test suite sets it).
 QUICK_ENV = "BARD_LAB_QUICK"
@@ -194,7 +195,7 @@ def mine_or_reference(name: str, mine: Callable[..., Any], reference: Callable[.
     """
     try:
         mine(*probe_args, **probe_kwargs)
-    except NotDoneYet:
+    except _AnyNotDoneYet:
         print(f"{name} is not done yet, so this cell uses the kit's reference {name} instead.")
         return reference
     except Exception as exc:  # noqa: BLE001 - the student's code may raise anything
