@@ -158,14 +158,18 @@ class Decision:
     why: str
 
 
+def _n(k: int, word: str) -> str:
+    return f"{k} {word}" + ("" if k == 1 else "s")
+
+
 def _way(here: int, office: int, heading: str, ring: Sequence[int]) -> tuple[str, str]:
     cw, ccw = steps(here, office, ring)
     if office == here:
         return heading, "it is the robot's own office, so the heading stays"
     if cw == ccw:
-        return heading, f"both ways are {cw} steps, so the robot keeps heading {heading!r}"
+        return heading, f"both ways are {_n(cw, 'step')}, so the robot keeps heading {heading!r}"
     way = "cw" if cw < ccw else "ccw"
-    return way, f"{min(cw, ccw)} steps {way} is shorter than {max(cw, ccw)} the other way"
+    return way, f"{_n(min(cw, ccw), 'step')} {way} is shorter than {max(cw, ccw)} the other way"
 
 
 def explain_plan_next(
@@ -189,16 +193,19 @@ def explain_plan_next(
     if len(tied) == 1:
         office = tied[0]
         others = ", ".join(f"{o}: {dist(o)}" for o in sorted(bag) if o != office)
-        return finish(office, 2, f"{office} is {near} steps away, nearer than any other "
-                                 f"destination ({others})")
+        if not others:
+            return finish(office, 2, f"{office} is the only destination")
+        return finish(office, 2, f"{office} is {_n(near, 'step')} away, nearer than any other "
+                                 f"destination (steps away: {others})")
     a, b = tied
     if bag[a] != bag[b]:
         office = a if bag[a] > bag[b] else b
-        return finish(office, 3, f"{a} and {b} are both {near} steps away; {office} has more "
+        return finish(office, 3, f"{a} and {b} are both {_n(near, 'step')} away; {office} has more "
                                  f"messages ({bag[a]} vs {bag[b]})")
     ahead = [o for o in tied if steps(here, o, ring)[0 if heading == "cw" else 1] == near][0]
     return Decision(ahead, heading, 4,
-                    f"{a} and {b} are both {near} steps away with {bag[a]} message(s) each, so "
+                    f"{a} and {b} are both {_n(near, 'step')} away with "
+                    f"{_n(bag[a], 'message')} each, so "
                     f"the robot goes the way it is heading ({heading!r}): {ahead}.")
 
 

@@ -189,7 +189,7 @@ def _why(case: Case) -> str:
             return "dest == here, so both counts are 0"
         cw, ccw = case.expected
         return (f"going clockwise (along the list, wrapping from its end to its start) takes "
-                f"{cw} steps, counter-clockwise {ccw}; the two add up to len(ring) = {len(ring)}")
+                f"{cw}, counter-clockwise {ccw}; the two add up to len(ring) = {len(ring)}")
     return exercise(name).group(case.group).rule
 
 

@@ -1,0 +1,131 @@
+"""The Gradescope autograder bundle: a zip with setup.sh, run_autograder, the seed and the kit.
+
+Layout of the zip (Gradescope unpacks it into ``/autograder/source``)::
+
+    setup.sh          installs Python, makes /opt/bard-lab-worker (world-readable) with the kit
+    run_autograder    grades /autograder/submission into /autograder/results/results.json
+    bank/bank-seed.txt the course's secret seed (made readable by root only on the machine)
+    kit/              this exact version of the kit (pyproject.toml, bard_lab/), pinned
+
+``run_autograder`` honours ``BARD_LAB_AUTOGRADER_ROOT`` (default ``/autograder``) and
+``BARD_LAB_GRADER_PYTHON`` (default ``/opt/bard-lab-worker/bin/python``), so the bundle can be
+run here in tests.
+
+Example:
+    >>> path = build_bundle("/tmp/bundle-out", seed=4711)     # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import zipfile
+from pathlib import Path
+
+import bard_lab
+
+from .errors import GraderError
+
+ZIP_NAME = "bard-lab-autograder.zip"
+
+SETUP_SH = """#!/usr/bin/env bash
+# Gradescope runs this once, as root, when it builds the autograder image.
+set -euo pipefail
+export DEBIAN_FRONTEND=noninteractive
+apt-get install -y -q python3 python3-venv python3-pip
+python3 -m venv /opt/bard-lab-worker
+/opt/bard-lab-worker/bin/python -m pip install -q /autograder/source/kit
+chmod -R a+rX,go-w /opt/bard-lab-worker
+chmod 700 /autograder/source/bank
+chmod 600 /autograder/source/bank/bank-seed.txt
+/opt/bard-lab-worker/bin/python -c "import bard_lab; print('bard-lab', bard_lab.__version__)"
+"""
+
+RUN_AUTOGRADER = """#!/usr/bin/env bash
+# Gradescope runs this for every submission. Whatever happens, results.json is written.
+root="${BARD_LAB_AUTOGRADER_ROOT:-/autograder}"
+python="${BARD_LAB_GRADER_PYTHON:-/opt/bard-lab-worker/bin/python}"
+export BARD_LAB_WORKER_PYTHON="${BARD_LAB_WORKER_PYTHON:-$python}"
+results="$root/results/results.json"
+mkdir -p "$root/results"
+rm -f "$results"
+cd "$root" || exit 0
+"$python" -m bard_lab.grading grade --bank "$root/source/bank" "$root/submission" \\
+    --results "$results" --time-limit "${BARD_LAB_TIME_LIMIT:-1}"
+if [ ! -s "$results" ]; then
+    cat > "$results" <<'JSON'
+{"score": 0, "execution_time": 0,
+ "output": "grader error: the grader stopped before writing results; tell your instructor.",
+ "tests": [{"name": "grader error", "score": 0, "max_score": 100, "status": "failed",
+            "visibility": "visible",
+            "output": "The grader itself failed; this is not a judgement of your work."}]}
+JSON
+fi
+exit 0
+"""
+
+
+def _kit_files() -> list[tuple[str, bytes]]:
+    """(name inside kit/, content) for the installed kit, with a pyproject that pins it."""
+    package = Path(bard_lab.__file__).resolve().parent
+    files = []
+    for path in sorted(package.rglob("*")):
+        if path.is_file() and "__pycache__" not in path.parts and path.suffix != ".pyc":
+            files.append((f"bard_lab/{path.relative_to(package).as_posix()}", path.read_bytes()))
+    repo = package.parent
+    pyproject = repo / "pyproject.toml"
+    if pyproject.is_file():
+        files.append(("pyproject.toml", pyproject.read_bytes()))
+        readme = repo / "README.md"
+        files.append(("README.md", readme.read_bytes() if readme.is_file() else b"BARD Lab\n"))
+    else:  # an installed (non-editable) kit: rebuild a minimal, pinned pyproject
+        try:
+            requires = importlib.metadata.requires("bard-lab") or []
+        except importlib.metadata.PackageNotFoundError:
+            requires = ["numpy"]
+        deps = ", ".join(f'"{r}"' for r in requires if "extra ==" not in r)
+        files.append(("pyproject.toml", (
+            '[build-system]\nrequires = ["setuptools>=61"]\n'
+            'build-backend = "setuptools.build_meta"\n\n'
+            f'[project]\nname = "bard-lab"\nversion = "{bard_lab.__version__}"\n'
+            f"dependencies = [{deps}]\n\n[tool.setuptools.packages.find]\n"
+            'include = ["bard_lab*"]\n\n[tool.setuptools.package-data]\n'
+            '"bard_lab" = ["sim/worlds/*.json", "sim/*.json", "data/*"]\n').encode()))
+    files.append(("VERSION", f"{bard_lab.__version__}\n".encode()))
+    return files
+
+
+def _add(zf: zipfile.ZipFile, name: str, data: bytes, mode: int) -> None:
+    info = zipfile.ZipInfo(name, date_time=(2000, 1, 1, 0, 0, 0))
+    info.external_attr = (0o100000 | mode) << 16
+    info.compress_type = zipfile.ZIP_DEFLATED
+    zf.writestr(info, data)
+
+
+def build_bundle(out_dir: str | Path, seed: int | str) -> Path:
+    """Write ``out_dir/bard-lab-autograder.zip`` for ``seed``; return its path."""
+    text = str(seed).strip()
+    if not text or "\n" in text:
+        raise GraderError(f"the bank seed must be one non-empty line, got {seed!r}")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / ZIP_NAME
+    with zipfile.ZipFile(path, "w") as zf:
+        _add(zf, "setup.sh", SETUP_SH.encode(), 0o755)
+        _add(zf, "run_autograder", RUN_AUTOGRADER.encode(), 0o755)
+        _add(zf, "bank/bank-seed.txt", f"{text}\n".encode(), 0o600)
+        for name, data in _kit_files():
+            _add(zf, f"kit/{name}", data, 0o644)
+    path.chmod(0o600)
+    return path
+
+
+def unpack_bundle(zip_path: str | Path, source_dir: str | Path) -> Path:
+    """Unpack a bundle as Gradescope does (keeping the scripts executable)."""
+    source_dir = Path(source_dir)
+    with zipfile.ZipFile(zip_path) as zf:
+        for info in zf.infolist():
+            target = source_dir / info.filename
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(zf.read(info))
+            target.chmod((info.external_attr >> 16) & 0o777 or 0o644)
+    return source_dir

@@ -1,0 +1,206 @@
+"""``check``: the visible tests of an exercise, run in the notebook with instant feedback.
+
+``check("plan_next", plan_next)`` runs the exercise's named visible tests and a few
+randomised ones, each on fresh copies of its inputs and with a time limit, and shows the
+result (HTML in a notebook, plain text elsewhere): each test's name, pass or fail, and for a
+failure the situation, what was expected, what came back and which rule applies. A failing
+randomised test is shrunk to a minimal counterexample. A function that still raises its
+``NotDoneYet`` stub is reported as not done yet; one that changes its arguments is told so.
+It never says "all tests passed": the hidden tests run when the work is graded.
+
+The function runs in this process (in a helper thread), so an endless loop is stopped after
+the time limit by raising an exception inside it; a loop stuck inside C code cannot be
+stopped that way, and the report says so.
+
+Example:
+    >>> def ring_distance(here, dest, ring):      # cw and ccw swapped
+    ...     i, j, n = ring.index(here), ring.index(dest), len(ring)
+    ...     return (i - j) % n, (j - i) % n
+    >>> report = check_report("ring_distance", ring_distance)
+    >>> report.summary
+    'ring_distance: 12 of 22 visible tests failed.'
+    >>> for line in report.failed[0].verdict.message.splitlines()[:3]:
+    ...     print(line)
+    Situation: here = 103, dest = 104, ring = [101, 102, 103, 104]
+    Expected: (1, 3)
+    Returned: (3, 1)
+"""
+
+from __future__ import annotations
+
+import ctypes
+import html
+import pickle
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from .cases import VISIBLE_SEED, Case, generate_cases, named_cases
+from .exercises import exercise
+from .judge import Verdict, judge
+from .sandbox import CallResult
+from .shrink import shrink
+from .worker import describe, same
+
+TIME_LIMIT_S = 1.0
+HIDDEN_NOTE = "visible tests passed; hidden tests run when graded"
+
+
+class TimeLimitExceeded(BaseException):
+    """Raised inside a student's function that ran past the time limit."""
+
+
+def call_with_limit(fn: Callable[..., Any], case: Case, params: tuple[str, ...],
+                    time_limit_s: float = TIME_LIMIT_S) -> CallResult:
+    """Run ``fn`` on fresh copies of the case's inputs in a thread with a time limit."""
+    frame = pickle.dumps(case.args)
+    args, snapshot = pickle.loads(frame), pickle.loads(frame)
+    box: dict[str, Any] = {}
+
+    def target() -> None:
+        try:
+            box["value"] = fn(*args)
+        except BaseException as exc:  # noqa: BLE001 - whatever the student's code raises
+            box["exc"] = exc
+
+    start = time.monotonic()
+    thread = threading.Thread(target=target, name="bard-lab-check", daemon=True)
+    thread.start()
+    thread.join(time_limit_s)
+    seconds = time.monotonic() - start
+    if thread.is_alive():
+        ctypes.pythonapi.PyThreadState_SetAsyncExc(
+            ctypes.c_ulong(thread.ident), ctypes.py_object(TimeLimitExceeded))
+        thread.join(0.5)
+        detail = "stopped" if not thread.is_alive() else "still running in the background " \
+            "(stuck inside a library call; restart the kernel to stop it)"
+        return CallResult("timeout", seconds=seconds, detail=detail)
+    mutated = [n for n, a, b in zip(params, args, snapshot, strict=True) if not same(a, b)]
+    if "exc" in box:
+        exc = box["exc"]
+        info = {"type": type(exc).__name__, "mro": [c.__name__ for c in type(exc).__mro__],
+                "msg": str(exc)[:2000]}
+        return CallResult("raised", exc=info, mutated=mutated, seconds=seconds)
+    return CallResult("ok", value=describe(box.get("value")), mutated=mutated, seconds=seconds)
+
+
+@dataclass
+class TestLine:
+    """One visible test's outcome."""
+
+    name: str
+    verdict: Verdict
+
+
+@dataclass
+class CheckReport:
+    """The outcome of ``check``: one line per test, and a summary."""
+
+    exercise: str
+    lines: list[TestLine] = field(default_factory=list)
+    not_done: bool = False
+    stopped: str = ""
+
+    @property
+    def failed(self) -> list[TestLine]:
+        return [t for t in self.lines if not t.verdict.passed]
+
+    @property
+    def summary(self) -> str:
+        if self.not_done:
+            return f"{self.exercise}: not done yet (it still raises its 'not done yet' stub)."
+        if self.stopped:
+            return f"{self.exercise}: checking stopped: {self.stopped}"
+        bad = len(self.failed)
+        if bad == 0:
+            return f"{self.exercise}: {len(self.lines)} {HIDDEN_NOTE}."
+        return f"{self.exercise}: {bad} of {len(self.lines)} visible tests failed."
+
+    def text(self) -> str:
+        out = [self.summary]
+        for t in self.lines:
+            mark = "pass" if t.verdict.passed else "FAIL"
+            out.append(f"  [{mark}] {t.name}")
+            if not t.verdict.passed and t.verdict.message:
+                out += ["         " + x for x in t.verdict.message.splitlines()]
+        return "\n".join(out)
+
+    def __str__(self) -> str:
+        return self.text()
+
+    def _repr_html_(self) -> str:
+        rows = []
+        for t in self.lines:
+            ok = t.verdict.passed
+            colour = "#1a7f37" if ok else "#cf222e"
+            detail = "" if ok else (
+                f"<pre style='white-space:pre-wrap;margin:2px 0 6px 0'>"
+                f"{html.escape(t.verdict.message)}</pre>")
+            rows.append(f"<tr><td style='color:{colour};font-weight:bold;vertical-align:top'>"
+                        f"{'pass' if ok else 'FAIL'}</td><td style='text-align:left'>"
+                        f"{html.escape(t.name)}{detail}</td></tr>")
+        return (f"<div class='bard-lab-check'><p><b>{html.escape(self.summary)}</b></p>"
+                f"<table>{''.join(rows)}</table></div>")
+
+    def _repr_mimebundle_(self, include: Any = None, exclude: Any = None) -> dict[str, str]:
+        return {"text/plain": self.text(), "text/html": self._repr_html_()}
+
+
+def check_report(name: str, fn: Callable[..., Any], time_limit_s: float = TIME_LIMIT_S,
+                 randomised: int = 3) -> CheckReport:
+    """Run the visible tests of exercise ``name`` on ``fn`` and return the report."""
+    ex = exercise(name)
+    if not callable(fn):
+        raise TypeError(f"check({name!r}, ...) needs your function, got {type(fn).__name__}")
+    report = CheckReport(ex.name)
+    cases = [(c, False) for c in named_cases(ex.name)]
+    cases += [(c, True) for c in generate_cases(ex.name, VISIBLE_SEED, randomised)]
+    for case, random in cases:
+        outcome = call_with_limit(fn, case, ex.params, time_limit_s)
+        verdict = judge(case, outcome)
+        title = ex.group(case.group).title
+        label = f"{title}: {case.name}" if not random else f"{title}: random case"
+        if verdict.status == "not_done":
+            report.not_done = True
+            report.lines = [TestLine(label, verdict)]
+            return report
+        if verdict.status == "timeout":
+            verdict = Verdict("timeout", verdict.message.replace(
+                "within the time limit", f"within {time_limit_s:g} s") +
+                f" (the call was {outcome.detail}).")
+            report.lines.append(TestLine(label, verdict))
+            report.stopped = f"{label} ran past the time limit; fix it and check again."
+            return report
+        if random and verdict.status == "failed":
+            def fails(candidate: Case) -> bool:
+                result = call_with_limit(fn, candidate, ex.params, time_limit_s)
+                return judge(candidate, result).status == "failed"
+
+            small = shrink(case, fails, budget=80)
+            if small is not case:
+                verdict = judge(small, call_with_limit(fn, small, ex.params, time_limit_s))
+                verdict = Verdict(verdict.status, "Smallest failing case found:\n"
+                                  + verdict.message)
+        report.lines.append(TestLine(label, verdict))
+    return report
+
+
+def check(name: str, fn: Callable[..., Any], time_limit_s: float = TIME_LIMIT_S) -> None:
+    """Run the visible tests of ``name`` on ``fn`` and show the result.
+
+    In a notebook the result is shown as HTML (with a plain-text form); elsewhere it is
+    printed. Use :func:`check_report` to get the result as an object instead.
+    """
+    report = check_report(name, fn, time_limit_s)
+    try:
+        from IPython import get_ipython
+        from IPython.display import display
+
+        if get_ipython() is not None:
+            display(report)
+            return
+    except ImportError:
+        pass
+    print(report.text())
