@@ -32,6 +32,7 @@ Ctrl-C or an unplugged cable still loads, with every sample taken before the cut
 from __future__ import annotations
 
 import csv
+import dataclasses
 import datetime as _dt
 import io
 import json
@@ -378,8 +379,12 @@ def describe_robot(robot: Any) -> dict[str, Any]:
 
 
 def _calibration_of(robot: Any) -> Any:
-    """The IR calibration the robot reports (attribute ``calibration`` or ``ir_calibration``,
-    plain data or an object with ``as_dict()``/``to_dict()``), else None."""
+    """The IR calibration in force: the simulator's IR model figures (``robot.ir.cal``), or
+    what a robot reports as ``calibration``/``ir_calibration`` (plain data or an object with
+    ``as_dict()``/``to_dict()``), else None."""
+    ir_cal = getattr(getattr(robot, "ir", None), "cal", None)  # the simulator's IR model
+    if ir_cal is not None and dataclasses.is_dataclass(ir_cal):
+        return json.loads(json.dumps(dataclasses.asdict(ir_cal), default=repr))
     for attr in ("calibration", "ir_calibration"):
         value = getattr(robot, attr, None)
         if value is None:
@@ -823,6 +828,25 @@ def _check_header(line: str, number: int, path: str) -> tuple[str, ...]:
             raise TraceError(f"incomplete {label} columns: missing {', '.join(missing)}",
                              path=path, line=number)
     return names
+
+
+def score_trace(trace: Trace, side: str, threshold: float, tolerance_mm: float,
+                rearm: float | None = None) -> dict[str, Any]:
+    """Run the opening detector on a simulator trace's ``side`` sensor and score it against the
+    true openings (:func:`bard_lab.detect.match_openings`, distances from the encoders).
+
+    Returns a dict: ``detected`` (count), ``true`` (count), ``matched``, ``precision``,
+    ``recall``, ``f1``, and the sample ``indices`` of the detections.
+
+    Example: ``score_trace(load_trace("data/follow_right_bard.csv"), "right", 150, 40)["f1"]``.
+    """
+    found = detect.detect_openings(trace.side_readings(side).tolist(), threshold, rearm)
+    truth = trace.true_openings(side)
+    m = detect.match_openings(found, truth, tolerance_mm, trace.travel_mm().tolist())
+    score = m.score
+    return {"detected": len(found), "true": len(truth), "matched": len(m.matches),
+            "precision": score.precision, "recall": score.recall, "f1": score.f1,
+            "indices": found}
 
 
 def iter_traces(paths: Iterable[str | os.PathLike[str]]) -> Iterable[Trace]:

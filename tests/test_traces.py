@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import re
+import shlex
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -389,3 +391,124 @@ def test_cli_checker(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None
     assert main([str(path)]) == 1
     assert re.search(r"line \d+: prox0 = 'x'", capsys.readouterr().err)
 
+
+
+# ---- the shipped traces in data/ ------------------------------------------------------------
+def _make_traces_module():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_traces", REPO / "scripts/make_traces.py")
+    module = importlib.util.module_from_spec(spec)
+    assert spec.loader is not None
+    sys.modules.setdefault("make_traces", module)
+    spec.loader.exec_module(module)
+    return module
+
+
+MAKE = _make_traces_module()
+
+
+def _readme_tables() -> tuple[dict[str, dict[str, str]], dict[str, dict[str, str]]]:
+    """The figures tables of data/README.md: {file: {column: text}} (main and calibration)."""
+    text = (REPO / "data/README.md").read_text(encoding="utf-8")
+    block = text.split(MAKE.BEGIN, 1)[1].split(MAKE.END, 1)[0]
+    tables: list[dict[str, dict[str, str]]] = []
+    header: list[str] | None = None
+    for line in block.splitlines():
+        if not line.startswith("|"):
+            header = None
+            continue
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if header is None:
+            header = cells
+            tables.append({})
+        elif not set("".join(cells)) <= set("-"):
+            tables[-1][cells[0]] = dict(zip(header, cells, strict=True))
+    return tables[0], (tables[1] if len(tables) > 1 else {})
+
+
+def test_readme_lists_every_trace_with_its_exact_command() -> None:
+    text = (REPO / "data/README.md").read_text(encoding="utf-8")
+    shipped = sorted(p.name for p in (REPO / "data").glob("*.csv"))
+    assert shipped == sorted(s.name for s in MAKE.TRACES)
+    for spec in MAKE.TRACES:
+        assert f"```sh\n{spec.command}\n```" in text, spec.name
+    assert "python scripts/make_traces.py" in text and "simulator" in text
+
+
+@pytest.mark.parametrize("spec", MAKE.TRACES, ids=lambda s: s.name)
+def test_shipped_trace_loads_and_matches_readme(spec) -> None:
+    from bard_lab.commands import record
+
+    path = REPO / "data" / spec.name
+    assert path.stat().st_size < 400_000
+    trace = load_trace(path)
+    assert trace.complete and trace.meta["robot"] == "simulated" and trace.has_truth
+    # the command stored in the file is the one the README gives (same options)
+    parser = argparse.ArgumentParser()
+    record.configure(parser)
+    stored = parser.parse_args(shlex.split(trace.meta["command"])[2:])
+    listed = parser.parse_args(shlex.split(spec.command)[2:])
+    assert vars(stored) == vars(listed)
+    assert trace.meta["seed"] == listed.seed and trace.meta["side"] == listed.side
+    # the figures, within tolerances (another library version may move a trajectory a little)
+    got = MAKE.figures(spec, trace)
+    want, _ = _readme_tables()
+    row = want[spec.name]
+    assert got["samples"] == pytest.approx(int(row["samples"]), rel=0.05)
+    assert got["seconds"] == pytest.approx(float(row["seconds"]), abs=0.5)
+    assert got["travel_mm"] == pytest.approx(float(row["travel_mm"]), rel=0.05, abs=5)
+    assert got["contact"] == pytest.approx(int(row["contact"]), rel=0.2, abs=5)
+    assert got["side"] == row["side"]
+    assert got["true"] == pytest.approx(int(row["true"]), abs=1)
+    assert got["detected"] == pytest.approx(int(row["detected"]), rel=0.15, abs=1)
+    for key in ("precision", "recall", "f1"):
+        assert got[key] == pytest.approx(float(row[key]), abs=0.1), key
+
+
+def test_shipped_traces_show_what_the_readme_says() -> None:
+    data = REPO / "data"
+    assert sum(p.stat().st_size for p in data.glob("*.csv")) < 3_000_000
+    right = load_trace(data / "follow_right_bard.csv")
+    left = load_trace(data / "follow_left_bard.csv")
+    assert right.meta["side"] == "right" and left.meta["side"] == "left"
+    # both directions: the block (its doors) is on the followed side
+    assert any(v.startswith("door:") for v in right.beside("right"))
+    assert any(v.startswith("door:") for v in left.beside("left"))
+    assert load_trace(data / "follow_right_bard_nonoise.csv").meta["noise"] is False
+    # another world, and the L-shaped one with its inside corner
+    assert load_trace(data / "follow_right_bard8.csv").meta["world"] == "bard8"
+    assert load_trace(data / "follow_right_lshape.csv").meta["world"] == "lshape"
+    # drift: the truth stays "wall" while the side reading falls over seconds
+    drift = load_trace(data / "drift_bard.csv")
+    assert set(drift.beside("right")) == {"wall"}
+    r = drift.side_readings("right").astype(float)
+    assert r[:10].mean() - r[-10:].mean() > 300
+    assert np.median(np.abs(np.diff(r))) < 100  # a slow fall, not a collapse
+    # noise alone: nothing in range, readings small, ambient logged near the dark level
+    still = load_trace(data / "noise_still_lshape.csv")
+    assert set(still.beside("right")) == {"none"} and still.has_ambient
+    assert still.proximity.mean() < 30 and abs(still.ambient.mean() - khepera.AMBIENT_DARK) < 40
+    assert still.travel_mm()[-1] == 0
+
+
+def test_ir_sweep_reading_against_distance() -> None:
+    from bard_lab.sim import World
+
+    spec = next(s for s in MAKE.TRACES if s.kind == "sweep")
+    trace = load_trace(REPO / "data" / spec.name)
+    world = World.load(str(REPO / spec.world))
+    gap = np.array([world.clearance_mm(x, y) for x, y in zip(trace["x_mm"], trace["y_mm"],
+                                                              strict=True)]) - khepera.RADIUS_MM
+    assert gap[0] < 3 and gap[-1] > 45 and (np.diff(gap) > -0.5).all()  # backing away
+    front = trace.proximity[:, 2:4].mean(axis=1)
+    # the reading falls with distance: near saturated, far nothing
+    assert front[gap < 8].mean() > 900 and front[gap > 45].mean() < 30
+    binned = [front[(gap >= g) & (gap < g + 5)].mean() for g in range(5, 45, 5)]
+    assert all(a >= b - 25 for a, b in zip(binned, binned[1:], strict=False))
+    _, cal = _readme_tables()
+    row = cal[spec.name]
+    got = MAKE.figures(spec, trace)
+    for g in MAKE.CALIBRATION_GAPS_MM:
+        key = f"front_at_{g}mm"
+        assert got[key] == pytest.approx(float(row[key]), abs=60), key
