@@ -237,11 +237,21 @@ class KRobot(Robot):
         return link
 
     def _identify(self) -> tuple[str, str]:
-        self._drain()
+        busy = self.profile.error_reply("busy") if "busy" in self.profile.error_texts else b"-"
+        busy_msg = (f"{self.port_name} is serving another client (the virtual Khepera takes "
+                    f"one at a time); close that one first")
         try:
+            junk = self._drain()
             bios, proto = self._transact("B")
+        except LinkLost as exc:
+            if busy in exc.received:
+                raise PortBusy(busy_msg, exc.sent, exc.received) from exc
+            raise NotAKhepera(f"{self.port_name} closed the connection at once; nothing "
+                              f"there answers like a Khepera", exc.sent, exc.received) from exc
         except (ReplyTimeout, ReplyError) as exc:
             got = exc.received
+            if got == busy:
+                raise PortBusy(busy_msg, exc.sent, got) from exc
             if got.rstrip(b"\r\n") == b"B":
                 why = ("the port echoes what it is sent (a loopback such as loop://, or a "
                        "terminal with echo on), so no robot is there")
@@ -254,6 +264,8 @@ class KRobot(Robot):
             raise NotAKhepera(
                 f"{self.port_name} does not answer like a Khepera: {why}", exc.sent, got
             ) from exc
+        if busy in junk:
+            raise PortBusy(busy_msg, b"", junk)
         return bios, proto
 
     # ---- the transaction layer -------------------------------------------------------------

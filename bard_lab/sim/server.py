@@ -84,6 +84,8 @@ class PositionMove:
     targets: tuple[int, int]
     profile: tuple[int, int, int, int]
     wheels: list[_Wheel] = field(default_factory=list)
+    #: reached the targets; the robot stays in position mode until the next D or P
+    finished: bool = False
 
     def __post_init__(self) -> None:
         self.wheels = [_Wheel(t) for t in self.targets]
@@ -163,11 +165,11 @@ class KheperaEngine:
         """Run the simulation up to the wall clock (the C profile in 10 ms steps)."""
         robot = self.robot
         target = self.clock() - self._t0
-        if self.move is not None:
+        if self.move is not None and not self.move.finished:
             while robot.time + DT_S <= target + 1e-9:
                 counts = self._counts()
                 if self.move.done(counts):
-                    self.move = None
+                    self.move.finished = True  # holds its target: still in position mode
                     self._drive(0, 0)
                     break
                 left, right = self.move.step(counts)
@@ -181,7 +183,7 @@ class KheperaEngine:
 
     def busy(self) -> bool:
         """True while the motors are driven (the transport then ticks the simulation)."""
-        return self.move is not None or self.commanded != (0, 0)
+        return (self.move is not None and not self.move.finished) or self.commanded != (0, 0)
 
     def disconnect(self) -> None:
         """The client went away: stop the robot (and any position move)."""
@@ -228,7 +230,7 @@ class KheperaEngine:
     def _c(self, left: int, right: int) -> tuple:
         self.move = PositionMove((left, right), self.profile_j)
         if self.move.done(self._counts()):
-            self.move = None
+            self.move.finished = True
             self._drive(0, 0)
         return ()
 
@@ -358,6 +360,8 @@ class _Transport:
         self.char_s = khepera.line_time_s(1, baud)
         self.framer = LineFramer(engine.profile.max_line_chars)
         self._stop = threading.Event()
+        self._wake_r, self._wake_w = os.pipe()
+        os.set_blocking(self._wake_w, False)
         self._running = threading.Event()
         self._finished = threading.Event()
         self._serving_ident = 0
@@ -376,6 +380,10 @@ class _Transport:
     def stop(self) -> None:
         """Ask :meth:`serve_forever` to return (from any thread or a signal handler)."""
         self._stop.set()
+        try:
+            os.write(self._wake_w, b"!")  # wake the loop from its select()
+        except OSError:
+            pass
 
     def _received(self, data: bytes, now: float) -> None:
         start = max(now, self._rx_free)
@@ -421,6 +429,13 @@ class _Transport:
             self._running.clear()
             self._finished.set()
 
+    def _close_wake(self) -> None:
+        for fd in (self._wake_r, self._wake_w):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
     def _serve(self) -> None:  # pragma: no cover - each transport has its own
         raise NotImplementedError
 
@@ -456,7 +471,10 @@ class PtyServer(_Transport):
         while not self._stop.is_set():
             now = time.monotonic()
             timeout = self._timeout(now) if self._connected else 0.02
-            readable, _, _ = select.select([master], [], [], min(timeout, 0.25))
+            readable, _, _ = select.select([master, self._wake_r], [], [], min(timeout, 0.25))
+            if self._stop.is_set():
+                break
+            readable = [fd for fd in readable if fd == master]
             if readable or not self._connected:
                 alive = True
                 data = b""
@@ -507,6 +525,7 @@ class PtyServer(_Transport):
             os.close(self.master)
         except OSError:
             pass
+        self._close_wake()
         self.engine.close()
 
 
@@ -530,21 +549,23 @@ class TcpServer(_Transport):
     def _serve(self) -> None:
         while not self._stop.is_set():
             now = time.monotonic()
-            watch = [self.listener] + ([self.client] if self.client else [])
+            watch = [self.listener, self._wake_r] + ([self.client] if self.client else [])
             timeout = min(self._timeout(now), 0.25)
             readable, _, _ = select.select(watch, [], [], timeout)
+            if self._stop.is_set():
+                break
             now = time.monotonic()
-            if self.listener in readable:
-                self._accept()
             if self.client is not None and self.client in readable:
                 try:
                     data = self.client.recv(4096)
                 except OSError:
                     data = b""
-                if not data:
+                if data:
+                    self._received(data, now)
+                else:
                     self._drop_client()
-                    continue
-                self._received(data, now)
+            if self.listener in readable:
+                self._accept()
             self._due_work(now)
             out = self._take_outgoing(now)
             if out and self.client is not None:
@@ -560,6 +581,8 @@ class TcpServer(_Transport):
             conn, _ = self.listener.accept()
         except BlockingIOError:
             return
+        if self.client is not None and self._client_left():
+            self._drop_client()
         if self.client is not None:
             try:
                 conn.sendall(self.engine.profile.error_reply("busy"))
@@ -572,6 +595,19 @@ class TcpServer(_Transport):
         conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self.client = conn
         self.clients_served += 1
+
+    def _client_left(self) -> bool:
+        client = self.client
+        assert client is not None
+        client.setblocking(False)
+        try:
+            return client.recv(1, socket.MSG_PEEK) == b""
+        except BlockingIOError:
+            return False  # open, nothing to read
+        except OSError:
+            return True
+        finally:
+            client.settimeout(1.0)
 
     def _drop_client(self) -> None:
         if self.client is not None:
@@ -586,6 +622,7 @@ class TcpServer(_Transport):
             self.client.close()
             self.client = None
         self.listener.close()
+        self._close_wake()
         self.engine.close()
 
 
