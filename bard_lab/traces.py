@@ -367,7 +367,8 @@ def describe_robot(robot: Any) -> dict[str, Any]:
         else:
             name = "Khepera"
         meta["robot"] = f"{name}, BIOS {bios}, protocol {proto}" if bios else name
-        meta["port"] = getattr(robot, "port", None)
+        port = getattr(robot, "port_name", None) or getattr(robot, "port", None)
+        meta["port"] = port if isinstance(port, str) else None
         meta["world"] = None
         libs = library_versions("numpy", "pyserial")
     meta["robot_version"] = [bios, proto] if bios is not None else None

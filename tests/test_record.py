@@ -76,3 +76,27 @@ def test_bad_options_exit_1_with_a_message(tmp_path: Path, capsys, extra, messag
                    *extra])
     assert status == 1
     assert message in capsys.readouterr().err
+
+
+def test_serial_recording_from_the_virtual_khepera(tmp_path: Path) -> None:
+    # the same command over the serial protocol: wall-clock seconds, no truth columns
+    from bard_lab.sim.server import KheperaEngine, TcpServer, start_in_thread
+
+    server = TcpServer(KheperaEngine.create(seed=1, noise=False), port=0, baud=0)
+    thread = start_in_thread(server)
+    try:
+        out = tmp_path / "serial.csv"
+        assert main(["record", "--robot", server.connect_string, "--behavior", "manual",
+                     "--speed", "3", "3", "--seconds", "0.6", "--period", "0.05", "--quiet",
+                     "--out", str(out)]) == 0
+    finally:
+        server.close()
+        thread.join(2)
+    trace = load_trace(out)
+    assert not trace.has_truth and trace.complete
+    assert trace.meta["robot"].startswith("virtual Khepera")
+    assert trace.meta["robot_version"] == ["0.00", "5.01"]
+    assert trace.meta["port"] == server.connect_string and trace.meta["world"] is None
+    assert trace.meta["backend"] == "KRobot" and trace.meta["versions"]["pyserial"]
+    assert 0.6 <= trace.t_s[-1] - trace.t_s[0] < 1.5 and len(trace) >= 5
+    assert (trace.commanded[1:] == 3).all() and trace.wheel_counts[-1].min() > 0
