@@ -121,7 +121,8 @@ class Trace:
 
     meta: dict[str, Any]
     columns: dict[str, np.ndarray]
-    #: True when the file ends with its ``# end:`` line (the recording stopped cleanly).
+    #: True when the file ends with an ``# end:`` line of status ``complete`` (the recording
+    #: finished normally); False when it was interrupted, failed, or was cut off.
     complete: bool = True
     #: The ``# end:`` line's value (samples, status, ...), or None when it is missing.
     end: dict[str, Any] | None = None
@@ -797,7 +798,8 @@ def load_trace(path: str | os.PathLike[str]) -> Trace:
                          f"{len(values[0])}", path=path, line=len(lines))
     cols = {name: np.array(v, dtype=_DTYPES[name]) for name, v in zip(columns, values,
                                                                        strict=True)}
-    return Trace(meta=meta, columns=cols, complete=end is not None and partial is None,
+    clean = end is not None and end.get("status", "complete") == "complete" and partial is None
+    return Trace(meta=meta, columns=cols, complete=clean,
                  end=end, partial_line=partial, path=path, column_order=columns)
 
 

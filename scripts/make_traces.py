@@ -124,8 +124,10 @@ def _side(trace: Any) -> str:
     return str(trace.meta.get("side") or "right")
 
 
-def figures(spec: Spec, trace: Any) -> dict[str, Any]:
-    """The figures data/README.md reports for one trace (also recomputed by the tests)."""
+def figures(spec: Spec, trace: Any, threshold: float | None = None) -> dict[str, Any]:
+    """The figures data/README.md reports for one trace (also recomputed by the tests).
+
+    ``threshold``: the detector's threshold (counts); default: the behaviours' default."""
     from bard_lab import khepera
     from bard_lab.behaviors import WallFollowParams
     from bard_lab.traces import score_trace
@@ -138,7 +140,8 @@ def figures(spec: Spec, trace: Any) -> dict[str, Any]:
         "travel_mm": float(trace.travel_mm()[-1]),
         "contact": int(trace["contact"].sum()),
     }
-    threshold = WallFollowParams().opening_threshold_counts
+    if threshold is None:
+        threshold = float(WallFollowParams().opening_threshold_counts)
     s = score_trace(trace, side, threshold, TOLERANCE_MM)
     drops = np.diff(trace.side_readings(side).astype(float))
     out.update(side=side, threshold=threshold, true=s["true"], detected=s["detected"],
@@ -161,7 +164,7 @@ def figures(spec: Spec, trace: Any) -> dict[str, Any]:
 
 
 COLUMNS = (("file", "{}"), ("samples", "{:d}"), ("seconds", "{:.1f}"), ("travel_mm", "{:.0f}"),
-           ("contact", "{:d}"), ("side", "{}"), ("true", "{:d}"), ("detected", "{:d}"),
+           ("contact", "{:d}"), ("side", "{}"), ("threshold", "{:g}"), ("true", "{:d}"), ("detected", "{:d}"),
            ("matched", "{:d}"), ("precision", "{:.3f}"), ("recall", "{:.3f}"),
            ("f1", "{:.3f}"), ("max_drop", "{:.0f}"))
 

@@ -100,3 +100,25 @@ def test_serial_recording_from_the_virtual_khepera(tmp_path: Path) -> None:
     assert trace.meta["backend"] == "KRobot" and trace.meta["versions"]["pyserial"]
     assert 0.6 <= trace.t_s[-1] - trace.t_s[0] < 1.5 and len(trace) >= 5
     assert (trace.commanded[1:] == 3).all() and trace.wheel_counts[-1].min() > 0
+
+
+def test_ctrl_c_keeps_the_trace(tmp_path: Path) -> None:
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "ctrl_c.csv"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "bard_lab.cli", "record", "--behavior", "manual", "--speed",
+         "2", "2", "--seconds", "1e7", "--quiet", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and (not out.exists() or out.stat().st_size < 8000):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err.decode()
+    assert b"interrupted" in err
+    trace = load_trace(out)
+    assert trace.end["status"] == "interrupted" and len(trace) > 10 and not trace.complete

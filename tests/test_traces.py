@@ -452,9 +452,9 @@ def test_shipped_trace_loads_and_matches_readme(spec) -> None:
     assert vars(stored) == vars(listed)
     assert trace.meta["seed"] == listed.seed and trace.meta["side"] == listed.side
     # the figures, within tolerances (another library version may move a trajectory a little)
-    got = MAKE.figures(spec, trace)
     want, _ = _readme_tables()
     row = want[spec.name]
+    got = MAKE.figures(spec, trace, threshold=float(row["threshold"]))
     assert got["samples"] == pytest.approx(int(row["samples"]), rel=0.05)
     assert got["seconds"] == pytest.approx(float(row["seconds"]), abs=0.5)
     assert got["travel_mm"] == pytest.approx(float(row["travel_mm"]), rel=0.05, abs=5)
