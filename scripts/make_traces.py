@@ -164,8 +164,8 @@ def figures(spec: Spec, trace: Any, threshold: float | None = None) -> dict[str,
 
 
 COLUMNS = (("file", "{}"), ("samples", "{:d}"), ("seconds", "{:.1f}"), ("travel_mm", "{:.0f}"),
-           ("contact", "{:d}"), ("side", "{}"), ("threshold", "{:g}"), ("true", "{:d}"), ("detected", "{:d}"),
-           ("matched", "{:d}"), ("precision", "{:.3f}"), ("recall", "{:.3f}"),
+           ("contact", "{:d}"), ("side", "{}"), ("threshold", "{:g}"), ("true", "{:d}"),
+           ("detected", "{:d}"), ("matched", "{:d}"), ("precision", "{:.3f}"), ("recall", "{:.3f}"),
            ("f1", "{:.3f}"), ("max_drop", "{:.0f}"))
 
 
