@@ -161,6 +161,10 @@ def open_robot(target: str = "sim", **options: Any) -> Any:
         if options.get("start") is not None:
             office, heading = options["start"]
             args += ["--start", f"{office},{heading}"]
+        if options.get("pose") is not None:
+            args += ["--pose", ",".join(f"{v:g}" for v in options["pose"])]
+        if options.get("noise") is False:
+            args += ["--no-noise"]
         server = VirtualKhepera(*args)
         _VIRTUAL.append(server)
         return connect(server.port, **serial_options)
@@ -204,3 +208,27 @@ def mine_or_reference(name: str, mine: Callable[..., Any], reference: Callable[.
         return reference
     print(f"Using your own {name}.")
     return mine
+
+
+def run_mine_or_reference(name: str, mine: Callable[..., Any], reference: Callable[..., Any],
+                          *args: Any, **kwargs: Any) -> Any:
+    """Run the student's ``mine(*args, **kwargs)``; if it is still a "not done yet" stub, say
+    so and run the kit's ``reference`` with the same arguments instead. Returns the result.
+
+    For exercises that act on a robot (such as ``find_wall``), where a trial call would
+    already move it. Errors from the student's own code are not hidden: they propagate.
+
+    Example:
+        >>> def stub(x):
+        ...     raise NotDoneYet("stub")
+        >>> run_mine_or_reference("stub", stub, abs, -3)
+        stub is not done yet, so this cell runs the kit's reference stub instead.
+        3
+    """
+    try:
+        result = mine(*args, **kwargs)
+    except _AnyNotDoneYet:
+        print(f"{name} is not done yet, so this cell runs the kit's reference {name} instead.")
+        return reference(*args, **kwargs)
+    print(f"Ran your own {name}.")
+    return result
