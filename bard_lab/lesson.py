@@ -25,7 +25,7 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
-from .assign import NotDoneYet
+from .assign import NotDoneYet  # noqa: F401 - re-exported: notebooks and doctests use it
 from .grading.errors import NotDoneYet as _AnyNotDoneYet
 
 #: Environment variable that shortens the notebooks' simulations (the test suite sets it).
