@@ -1,12 +1,13 @@
 """The Khepera I's infrared sensors in the simulator: proximity (N) and ambient light (O).
 
-Proximity model. Each of the eight sensors (poses from ``bard_lab.khepera.SENSOR_POSES``) casts
-a small fan of rays; a ray that meets a wall at distance ``d`` mm from the sensor contributes
-``weight * 1 / (1 + exp((d - d50_mm) / width_mm))`` (a smooth step: strong when close, about
-nothing beyond a few centimetres). A sensor reads ``gain * (sum of its rays)`` clipped to
-0..1023, so it saturates near a wall. ``d50_mm``, ``width_mm`` and ``gain`` are per sensor:
-the real sensors differ. The figures come from a fit to real Khepera I readings
-(``bard_lab/sim/ir_calibration.json``; ``bard-lab calibrate`` redoes the fit).
+Proximity model. Each of the eight sensors (positions from ``bard_lab.khepera.SENSOR_POSES``)
+casts a small fan of rays round its beam direction (its pose angle plus a fitted offset). A ray
+that meets a wall at distance ``d`` mm from the sensor contributes
+``weight / (1 + exp((d - d50_mm) / width_mm))``: a smooth step, strong when close, about nothing
+beyond a few centimetres. A sensor reads ``gain * (sum of its rays)`` clipped to 0..1023, so it
+saturates near a wall. ``gain``, ``d50_mm``, ``width_mm`` and the beam offset are per sensor (the
+real sensors differ), fitted to real Khepera I readings (``bard_lab/sim/ir_calibration.json``;
+``bard-lab calibrate`` redoes the fit).
 
 Noise (when on): each reading gets Gaussian noise of ``noise_sd_counts + noise_rel * value``
 before clipping (the real sensors show sd of about 10 counts with nothing in range, so their
@@ -61,6 +62,7 @@ class IRCalibration:
     gain: tuple[float, ...]
     d50_mm: tuple[float, ...]
     width_mm: tuple[float, ...]
+    beam_offset_deg: tuple[float, ...]
     noise_sd_counts: float
     noise_rel: float
     range_mm: float
@@ -80,6 +82,7 @@ class IRCalibration:
             gain=tuple(float(v) for v in model["gain"]),
             d50_mm=tuple(float(v) for v in model["d50_mm"]),
             width_mm=tuple(float(v) for v in model["width_mm"]),
+            beam_offset_deg=tuple(float(v) for v in model.get("beam_offset_deg", [0.0] * n)),
             noise_sd_counts=float(model["noise_sd_counts"]),
             noise_rel=float(model["noise_rel"]),
             range_mm=float(model["range_mm"]),
@@ -87,7 +90,7 @@ class IRCalibration:
             source=str(data.get("source", "")),
             fit=dict(data.get("fit", {})),
         )
-        for name in ("gain", "d50_mm", "width_mm", "ambient_offsets"):
+        for name in ("gain", "d50_mm", "width_mm", "beam_offset_deg", "ambient_offsets"):
             if len(getattr(cal, name)) != n:
                 raise ValueError(f"{path}: model.{name} must have {n} values")
         if len(cal.ray_offsets_deg) != len(cal.ray_weights):
@@ -95,13 +98,15 @@ class IRCalibration:
         return cal
 
 
-def ray_geometry(offsets_deg: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
+def ray_geometry(offsets_deg: tuple[float, ...],
+                 beam_offset_deg: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
     """Ray origins and unit directions in the robot frame (complex numbers, x forward, y left),
-    sensor-major: ray ``k`` of sensor ``i`` is element ``i * len(offsets_deg) + k``."""
+    sensor-major: ray ``k`` of sensor ``i`` is element ``i * len(offsets_deg) + k``. Sensor
+    ``i``'s beam points ``beam_offset_deg[i]`` off its pose angle (a fitted figure)."""
     origins, dirs = [], []
-    for pose in khepera.SENSOR_POSES:
+    for pose, beam in zip(khepera.SENSOR_POSES, beam_offset_deg, strict=True):
         for off in offsets_deg:
-            a = math.radians(pose.angle_deg + off)
+            a = math.radians(pose.angle_deg + beam + off)
             origins.append(complex(pose.x_mm, pose.y_mm))
             dirs.append(complex(math.cos(a), math.sin(a)))
     return np.array(origins), np.array(dirs)
@@ -134,7 +139,7 @@ class IRModel:
         cal = self.cal
         k = len(cal.ray_offsets_deg)
         self._n_rays = k
-        self._local_o, self._local_u = ray_geometry(cal.ray_offsets_deg)
+        self._local_o, self._local_u = ray_geometry(cal.ray_offsets_deg, cal.beam_offset_deg)
         rep = lambda v: np.repeat(np.asarray(v, dtype=float), k)  # noqa: E731
         self._d50 = rep(cal.d50_mm)
         self._inv_width = 1.0 / rep(cal.width_mm)

@@ -442,6 +442,15 @@ class World:
         """Corner letters in clockwise order."""
         return [p.name for p in self.places if p.kind == "corner"]
 
+    def corner_kind(self, letter: str) -> str:
+        """``"inside"`` for a concave corner (met as a wall ahead), ``"outside"`` for one where
+        the wall ends. Example: ``World.load("lshape").corner_kind("B") == "inside"``."""
+        for p, _a1, _a2, inside in self._corner_zones:
+            if p.name == letter:
+                return "inside" if inside else "outside"
+        raise ValueError(f"world {self.name!r} has no corner {letter!r}; corners: "
+                         f"{', '.join(self.corners) or '(none)'}")
+
     def place(self, name: str | int) -> Place:
         """The place called ``name`` (``101``, ``"101"`` or ``"A"``); ValueError if none."""
         key = str(name)
