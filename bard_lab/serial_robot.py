@@ -198,6 +198,8 @@ class KRobot(Robot):
         self._dirty = False
         self._lost: str | None = None
         self._cmd_cache: dict[str, bytes] = {}
+        texts = profile.error_texts
+        self._busy_line = profile.error_reply("busy") if "busy" in texts else None
         self._t0 = _time.monotonic()
         self._port = self._open_port(port, baud)
         try:
@@ -237,14 +239,14 @@ class KRobot(Robot):
         return link
 
     def _identify(self) -> tuple[str, str]:
-        busy = self.profile.error_reply("busy") if "busy" in self.profile.error_texts else b"-"
+        busy = self._busy_line
         busy_msg = (f"{self.port_name} is serving another client (the virtual Khepera takes "
                     f"one at a time); close that one first")
         try:
             junk = self._drain()
             bios, proto = self._transact("B")
         except LinkLost as exc:
-            if busy in exc.received:
+            if busy and busy in exc.received:
                 raise PortBusy(busy_msg, exc.sent, exc.received) from exc
             raise NotAKhepera(f"{self.port_name} closed the connection at once; nothing "
                               f"there answers like a Khepera", exc.sent, exc.received) from exc
@@ -264,7 +266,7 @@ class KRobot(Robot):
             raise NotAKhepera(
                 f"{self.port_name} does not answer like a Khepera: {why}", exc.sent, got
             ) from exc
-        if busy in junk:
+        if busy and busy in junk:
             raise PortBusy(busy_msg, b"", junk)
         return bios, proto
 
@@ -391,6 +393,8 @@ class KRobot(Robot):
                     self._dirty = False
                     return values
                 except (ReplyError, ReplyTimeout) as exc:
+                    if exc.received == self._busy_line:
+                        raise  # a server telling a second client to go: no point retrying
                     last = exc
             assert last is not None
             note = f" (after {tries} tries)" if tries > 1 else ""

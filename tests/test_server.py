@@ -323,6 +323,7 @@ def test_tcp_second_client_is_told_busy(tcp):
         first.sendall(b"B\n")
         _read_lines(lambda: first.recv(4096), 1)
         with _tcp_client(tcp) as second:
+            second.sendall(b"B\n")
             busy = _read_lines(lambda: second.recv(4096), 1)
             assert busy == [b"z,Busy, one client at a time\r\n"]
             assert second.recv(10) == b""  # then disconnected

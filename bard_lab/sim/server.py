@@ -53,6 +53,8 @@ from .robot import SimRobot
 ADC_VALUES = (512, 512, 512, 0, 0, 0)
 #: How often the simulation is caught up with the wall clock while the motors run (s).
 TICK_S = 0.02
+#: How long a refused second TCP client may stay connected without sending a command (s).
+REFUSED_LINGER_S = 5.0
 
 
 def _wrap32(value: int) -> int:
@@ -531,8 +533,8 @@ class PtyServer(_Transport):
 
 class TcpServer(_Transport):
     """The virtual Khepera on 127.0.0.1:``port`` (0 picks a free one); :attr:`connect_string`
-    is ``socket://127.0.0.1:PORT``. One client at a time: a second one is told
-    ``z,Busy, one client at a time`` and disconnected.
+    is ``socket://127.0.0.1:PORT``. One client at a time: a second one gets
+    ``z,Busy, one client at a time`` to its first command and is disconnected.
     """
 
     def __init__(self, engine: KheperaEngine, port: int = 0,
@@ -544,12 +546,15 @@ class TcpServer(_Transport):
         self.port = self.listener.getsockname()[1]
         self.connect_string = f"socket://{host}:{self.port}"
         self.client: socket.socket | None = None
+        self._refused: dict[socket.socket, float] = {}  # second clients -> when to hang up
         super().__init__(engine, baud)
 
     def _serve(self) -> None:
         while not self._stop.is_set():
             now = time.monotonic()
-            watch = [self.listener, self._wake_r] + ([self.client] if self.client else [])
+            watch = [self.listener, self._wake_r, *self._refused]
+            if self.client is not None:
+                watch.append(self.client)
             timeout = min(self._timeout(now), 0.25)
             readable, _, _ = select.select(watch, [], [], timeout)
             if self._stop.is_set():
@@ -566,6 +571,9 @@ class TcpServer(_Transport):
                     self._drop_client()
             if self.listener in readable:
                 self._accept()
+            for conn in list(self._refused):
+                if conn in readable or self._refused[conn] < now:
+                    self._refuse(conn)
             self._due_work(now)
             out = self._take_outgoing(now)
             if out and self.client is not None:
@@ -584,17 +592,29 @@ class TcpServer(_Transport):
         if self.client is not None and self._client_left():
             self._drop_client()
         if self.client is not None:
-            try:
-                conn.sendall(self.engine.profile.error_reply("busy"))
-            except OSError:
-                pass
-            conn.close()
+            # answered "busy" once it sends its first command, then closed (see _refuse)
+            conn.setblocking(False)
+            self._refused[conn] = time.monotonic() + REFUSED_LINGER_S
             return
         conn.setblocking(True)
         conn.settimeout(1.0)
         conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self.client = conn
         self.clients_served += 1
+
+    def _refuse(self, conn: socket.socket) -> None:
+        """Answer a second client's first command with the busy error, then hang up."""
+        try:
+            data = conn.recv(4096)
+            if data and (b"\n" in data or b"\r" in data):
+                conn.setblocking(True)
+                conn.sendall(self.engine.profile.error_reply("busy"))
+            elif data and self._refused[conn] >= time.monotonic():
+                return  # no whole command yet
+        except OSError:
+            pass
+        del self._refused[conn]
+        conn.close()
 
     def _client_left(self) -> bool:
         client = self.client
@@ -621,6 +641,9 @@ class TcpServer(_Transport):
         if self.client is not None:
             self.client.close()
             self.client = None
+        for conn in self._refused:
+            conn.close()
+        self._refused.clear()
         self.listener.close()
         self._close_wake()
         self.engine.close()
