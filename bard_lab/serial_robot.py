@@ -150,10 +150,10 @@ class KRobot(Robot):
 
     Example:
         >>> import bard_lab
-        >>> bard_lab.KRobot("socket://127.0.0.1:1", timeout_s=0.1)
+        >>> bard_lab.KRobot("socket://127.0.0.1:1", timeout_s=0.1)  # doctest: +ELLIPSIS
         Traceback (most recent call last):
         ...
-        bard_lab.serial_robot.PortNotFound: cannot open socket://127.0.0.1:1 ...
+        bard_lab.serial_robot.PortNotFound: cannot open socket://127.0.0.1:1...
     """
 
     def __init__(
