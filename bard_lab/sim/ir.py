@@ -112,16 +112,39 @@ def ray_geometry(offsets_deg: tuple[float, ...],
     return np.array(origins), np.array(dirs)
 
 
-def ray_distances(o: np.ndarray, u: np.ndarray, a: np.ndarray, e: np.ndarray) -> np.ndarray:
-    """Distance along each ray (origins ``o``, unit directions ``u``, complex) to the nearest of
-    the segments ``a`` .. ``a + e`` (complex); ``inf`` where a ray meets none."""
-    ao = (a[None, :] - o[:, None]).conj()
-    den = (u.conj()[:, None] * e[None, :]).imag
+def wall_lines(walls: np.ndarray) -> np.ndarray:
+    """Walls (W, 2, 2) as homogeneous line pairs (3, 2W): columns ``0..W-1`` are each wall's
+    line ``n . p - c`` (n its unit normal), columns ``W..2W-1`` its own axis measured from the
+    wall's middle, ``tau . p - mid``; a point ``(x, y, 1)`` or a direction ``(ux, uy, 0)``
+    times this matrix gives both at once."""
+    a, b = walls[:, 0, :], walls[:, 1, :]
+    e = b - a
+    length = np.hypot(e[:, 0], e[:, 1])
+    tau = e / length[:, None]
+    n = np.stack([-tau[:, 1], tau[:, 0]], axis=1)
+    mid = 0.5 * (a + b)
+    lines = np.empty((3, 2 * len(walls)))
+    lines[0, :len(walls)], lines[1, :len(walls)] = n[:, 0], n[:, 1]
+    lines[2, :len(walls)] = -(n * a).sum(axis=1)
+    lines[0, len(walls):], lines[1, len(walls):] = tau[:, 0], tau[:, 1]
+    lines[2, len(walls):] = -(tau * mid).sum(axis=1)
+    return lines
+
+
+def ray_distances(rays_world: np.ndarray, lines: np.ndarray, half_len: np.ndarray) -> np.ndarray:
+    """Distance along each of ``R`` rays to the nearest wall, ``inf`` where a ray meets none.
+
+    ``rays_world`` (2R, 3): the rays' origins ``(x, y, 1)`` then their unit directions
+    ``(ux, uy, 0)``; ``lines`` from :func:`wall_lines`; ``half_len`` (W,) half wall lengths.
+    """
+    n_rays = rays_world.shape[0] // 2
+    n_walls = half_len.shape[0]
+    g = rays_world @ lines
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = (ao * e[None, :]).imag / den
-        s = (ao * u[:, None]).imag / den
-    hit = (t > 0.0) & (s >= 0.0) & (s <= 1.0)
-    return np.where(hit, t, np.inf).min(axis=1)
+        neg_t = g[:n_rays, :n_walls] / g[n_rays:, :n_walls]     # -(distance along the ray)
+    along = g[:n_rays, n_walls:] - neg_t * g[n_rays:, n_walls:]  # hit point from wall middle
+    hit = (neg_t < 0.0) & (np.abs(along) <= half_len)
+    return -np.where(hit, neg_t, -np.inf).max(axis=1)
 
 
 class IRModel:
@@ -139,10 +162,16 @@ class IRModel:
         cal = self.cal
         k = len(cal.ray_offsets_deg)
         self._n_rays = k
-        self._local_o, self._local_u = ray_geometry(cal.ray_offsets_deg, cal.beam_offset_deg)
+        local_o, local_u = ray_geometry(cal.ray_offsets_deg, cal.beam_offset_deg)
+        n_rays = len(local_o)
+        # homogeneous ray rows: origins (x, y, 1), then directions (ux, uy, 0)
+        rays = np.zeros((2 * n_rays, 3))
+        rays[:n_rays, 0], rays[:n_rays, 1], rays[:n_rays, 2] = local_o.real, local_o.imag, 1.0
+        rays[n_rays:, 0], rays[n_rays:, 1] = local_u.real, local_u.imag
+        self._rays_local = rays
         rep = lambda v: np.repeat(np.asarray(v, dtype=float), k)  # noqa: E731
-        self._d50 = rep(cal.d50_mm)
         self._inv_width = 1.0 / rep(cal.width_mm)
+        self._d50_scaled = rep(cal.d50_mm) * self._inv_width
         gain = np.asarray(cal.gain, dtype=float)
         amb = khepera.AMBIENT_DARK + np.asarray(cal.ambient_offsets, dtype=float)
         self._rng = rng
@@ -173,8 +202,8 @@ class IRModel:
 
     def _build_cull_grid(self) -> None:
         walls = np.asarray(self.world.walls, dtype=float)
-        self._all_a = walls[:, 0, 0] + 1j * walls[:, 0, 1]
-        self._all_e = (walls[:, 1, 0] - walls[:, 0, 0]) + 1j * (walls[:, 1, 1] - walls[:, 0, 1])
+        half = 0.5 * np.hypot(walls[:, 1, 0] - walls[:, 0, 0], walls[:, 1, 1] - walls[:, 0, 1])
+        self._all = (wall_lines(walls), half)
         x0, y0, x1, y1 = self.world.bounds
         pad = 150.0
         self._gx0, self._gy0 = x0 - pad, y0 - pad
@@ -197,7 +226,7 @@ class IRModel:
             key = row.tobytes()
             if key not in cache:
                 idx = np.flatnonzero(row)
-                cache[key] = (self._all_a[idx], self._all_e[idx]) if idx.size else None
+                cache[key] = (wall_lines(walls[idx]), half[idx]) if idx.size else None
             cells.append(cache[key])
         self._cells = cells
 
@@ -206,7 +235,7 @@ class IRModel:
         j = int((y_mm - self._gy0) / _CELL_MM)
         if 0 <= i < self._gnx and 0 <= j < self._gny:
             return self._cells[i * self._gny + j]
-        return (self._all_a, self._all_e)
+        return self._all
 
     def _next_noise(self) -> np.ndarray:
         if self._noise_i >= len(self._noise_block):
@@ -216,17 +245,20 @@ class IRModel:
         self._noise_i += 1
         return row
 
+    def _response(self, cand: tuple[np.ndarray, np.ndarray], x_mm: float, y_mm: float,
+                  theta_rad: float) -> np.ndarray:
+        c, s = math.cos(theta_rad), math.sin(theta_rad)
+        # robot frame -> world frame, applied to the homogeneous ray rows
+        to_world = np.array(((c, s, 0.0), (-s, c, 0.0), (x_mm, y_mm, 1.0)))
+        d = ray_distances(self._rays_local @ to_world, cand[0], cand[1])
+        return (1.0 / (1.0 + np.exp(d * self._inv_width - self._d50_scaled))) @ self._weights
+
     def expected(self, x_mm: float, y_mm: float, theta_rad: float) -> np.ndarray:
         """The noise-free response (float, before clipping) of the 8 sensors at a pose."""
         cand = self._candidates(x_mm, y_mm)
         if cand is None:
             return np.zeros(khepera.SENSOR_COUNT)
-        rot = complex(math.cos(theta_rad), math.sin(theta_rad))
-        o = complex(x_mm, y_mm) + rot * self._local_o
-        u = rot * self._local_u
-        d = ray_distances(o, u, cand[0], cand[1])
-        resp = 1.0 / (1.0 + np.exp((d - self._d50) * self._inv_width))
-        return resp @ self._weights
+        return self._response(cand, x_mm, y_mm, theta_rad)
 
     def proximity(self, x_mm: float, y_mm: float, theta_rad: float) -> list[int]:
         """The 8 proximity readings (ints 0..1023, K-Team order) for a robot at this pose."""
@@ -236,11 +268,12 @@ class IRModel:
                 return list(self._zero)
             value = np.zeros(khepera.SENSOR_COUNT)
         else:
-            value = self.expected(x_mm, y_mm, theta_rad)
+            value = self._response(cand, x_mm, y_mm, theta_rad)
         if self.noise:
             value = value + (self.cal.noise_sd_counts + self.cal.noise_rel * value) * \
                 self._next_noise()
-        return np.rint(np.clip(value, 0.0, khepera.SENSOR_MAX)).astype(int).tolist()
+        value = np.minimum(np.maximum(value, 0.0), float(khepera.SENSOR_MAX))
+        return (value + 0.5).astype(int).tolist()
 
     def ambient(self) -> list[int]:
         """The 8 ambient readings (ints, about 500 in the dark)."""

@@ -81,6 +81,7 @@ class Body:
             self.gain_left = self.gain_right = 1.0
         self._noise: list[float] = []
         self._noise_i = 0
+        self._free_mm = 0.0  # distance the centre can still go before it must check for walls
         self._cmd_left_mm_s = 0.0
         self._cmd_right_mm_s = 0.0
         self._pulses_left = 0.0
@@ -174,16 +175,9 @@ class Body:
         self._pm_body.velocity = (0.0, 0.0)
         self._pm_body.angular_velocity = 0.0
         self.refresh_pose = (self.x_mm, self.y_mm, self.theta)
+        self._free_mm = 0.0
 
     # ---- stepping ------------------------------------------------------------------------------
-    def _gauss(self) -> float:
-        if self._noise_i >= len(self._noise):
-            self._noise = self._rng.standard_normal(_NOISE_BLOCK).tolist()
-            self._noise_i = 0
-        value = self._noise[self._noise_i]
-        self._noise_i += 1
-        return value
-
     def _resolve_contacts(self, x0: float, y0: float) -> None:
         """Push the body out of any wall pymunk finds it overlapping, along the contact normal,
         and take Coulomb friction off the step's sliding (the body stops when it drives into
@@ -225,46 +219,78 @@ class Body:
             self.step(n)
 
     def step(self, n: int = 1) -> None:
-        """Advance ``n`` fixed steps."""
+        """Advance ``n`` fixed steps (the hot loop: plain floats, locals, no allocation)."""
         dt = self.dt_s
         cl, cr = self._cmd_left_mm_s, self._cmd_right_mm_s
-        hb = self._half_base
-        ppm = 1.0 / khepera.MM_PER_PULSE
-        radius = khepera.RADIUS_MM
         refresh = self.refresh_steps
+        steps = self.steps
+        if cl == 0.0 and cr == 0.0:
+            self._last_dl_pulses = self._last_dr_pulses = 0.0
+            end = steps + n
+            if end // refresh > steps // refresh:
+                self.refresh_pose = (self.x_mm, self.y_mm, self.theta)
+            self.steps = end
+            return
+        hb = self._half_base
+        ppm_dt = dt / khepera.MM_PER_PULSE
+        ppm = 1.0 / khepera.MM_PER_PULSE
+        limit = khepera.RADIUS_MM + _CONTACT_MARGIN_MM
+        gain_l, gain_r = self.gain_left, self.gain_right
+        noise = self.noise
+        x, y, th = self.x_mm, self.y_mm, self.theta
+        pl, pr = self._pulses_left, self._pulses_right
+        free = self._free_mm
+        dl = dr = 0.0
+        cos, sin = math.cos, math.sin
         for _ in range(n):
-            if cl == 0.0 and cr == 0.0:
-                self._last_dl_pulses = self._last_dr_pulses = 0.0
-                self.steps += 1
-                if self.steps % refresh == 0:
-                    self.refresh_pose = (self.x_mm, self.y_mm, self.theta)
-                continue
-            if self.noise:
-                el = cl * (1.0 + SPEED_NOISE_SD * self._gauss())
-                er = cr * (1.0 + SPEED_NOISE_SD * self._gauss())
+            if noise:
+                buf, i = self._noise, self._noise_i
+                if i + 2 > len(buf):
+                    buf = self._noise = self._rng.standard_normal(_NOISE_BLOCK).tolist()
+                    i = 0
+                el = cl * (1.0 + SPEED_NOISE_SD * buf[i])
+                er = cr * (1.0 + SPEED_NOISE_SD * buf[i + 1])
+                self._noise_i = i + 2
             else:
                 el, er = cl, cr
-            gl, gr = el * self.gain_left, er * self.gain_right
+            gl, gr = el * gain_l, er * gain_r
             v = 0.5 * (gl + gr)
             w = (gr - gl) / (2.0 * hb)
-            x0, y0, th0 = self.x_mm, self.y_mm, self.theta
-            c, s = math.cos(th0), math.sin(th0)
-            self.x_mm = x0 + v * c * dt
-            self.y_mm = y0 + v * s * dt
-            self.theta = th0 + w * dt
-            if self.clearance_bound_mm() - abs(v) * dt <= radius + _CONTACT_MARGIN_MM:
+            c, s = cos(th), sin(th)
+            travel = abs(v) * dt
+            if free <= travel:
+                self.x_mm, self.y_mm = x, y
+                free = self.clearance_bound_mm() - limit
+            if free > travel:
+                # no wall within reach: the step cannot touch anything
+                free -= travel
+                x += v * c * dt
+                y += v * s * dt
+                th += w * dt
+                dl = el * ppm_dt
+                dr = er * ppm_dt
+            else:
+                x0, y0, th0 = x, y, th
+                self.x_mm, self.y_mm = x0 + v * c * dt, y0 + v * s * dt
                 self._resolve_contacts(x0, y0)
-            # the encoders see the wheels' travel along the heading (no lateral slip)
-            ds = (self.x_mm - x0) * c + (self.y_mm - y0) * s
-            dth = (self.theta - th0) * hb
-            dl = (ds - dth) * ppm / self.gain_left
-            dr = (ds + dth) * ppm / self.gain_right
-            self._pulses_left += dl
-            self._pulses_right += dr
-            self._last_dl_pulses, self._last_dr_pulses = dl, dr
-            self.steps += 1
-            if self.steps % refresh == 0:
-                self.refresh_pose = (self.x_mm, self.y_mm, self.theta)
+                x, y = self.x_mm, self.y_mm
+                th = th0 + w * dt
+                free = 0.0
+                # the encoders see the wheels' travel along the heading (no lateral slip)
+                ds = (x - x0) * c + (y - y0) * s
+                dth = (th - th0) * hb
+                dl = (ds - dth) * ppm / gain_l
+                dr = (ds + dth) * ppm / gain_r
+            pl += dl
+            pr += dr
+            steps += 1
+            if steps % refresh == 0:
+                self.refresh_pose = (x, y, th)
+        self.x_mm, self.y_mm, self.theta = x, y, th
+        self._pulses_left, self._pulses_right = pl, pr
+        self._last_dl_pulses, self._last_dr_pulses = dl, dr
+        self._free_mm = free
+        self.steps = steps
 
 
 def distance_to_walls(px: np.ndarray, py: np.ndarray, world: World) -> np.ndarray:
