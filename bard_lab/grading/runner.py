@@ -3,7 +3,9 @@
 The expected answers stay here; the student's functions run in one sandboxed worker per
 submission (:class:`bard_lab.grading.sandbox.Sandbox`), restarted only after a timeout or a
 crash. After ``max_timeouts`` timeouts in one exercise its remaining cases are "not run
-(time limit)"; after ``max_crashes`` crashes, "not run (the worker kept crashing)". The first
+(time limit)"; after ``max_crashes`` crashes or MemoryErrors, "not run (the worker kept crashing)"; and once
+an exercise's cases have taken ``exercise_s`` of wall time altogether, the rest are "not run
+(time limit)" too, so a slow-but-legal submission cannot hold up a class either. The first
 failure of each test group is shrunk to a minimal counterexample. Whatever happens the result
 is a valid results object: an internal error becomes a visible "grader error" entry, score 0.
 
@@ -73,7 +75,9 @@ def _group_output(g: GroupResult) -> str:
     lines = [f"{g.passed} of {g.total} hidden cases passed."]
     labels = {"timeout": "timed out", "crash": "crashed the worker",
               "not_run_time": "not run (time limit: too many timeouts in this exercise)",
-              "not_run_crash": "not run (the worker kept crashing)",
+              "not_run_crash": "not run (the worker kept crashing or running out of memory)",
+              "not_run_budget": "not run (time limit: this exercise's cases took more than "
+                                "their total time budget)",
               "not_done": "raised the 'not done yet' stub", "missing": "function missing",
               "unloadable": "code did not load"}
     for key, label in labels.items():
@@ -89,6 +93,7 @@ def _grade_exercise(box: Sandbox, name: str, bank: list[Case], limits: Limits,
                     groups: dict[str, GroupResult], shrink_budget: int) -> None:
     ex = EXERCISES[name]
     timeouts = crashes = 0
+    budget_end = time.monotonic() + limits.exercise_s
     stop: str | None = None  # why the remaining cases are not run
     permanent: Verdict | None = None  # missing function / unloadable: same for every case
     for case in bank:
@@ -102,13 +107,17 @@ def _grade_exercise(box: Sandbox, name: str, bank: list[Case], limits: Limits,
         else:
             outcome = box.call(name, ex.params, case.args)
             verdict = judge(case, outcome)
+            memory = outcome.status == "raised" and (outcome.exc or {}).get("type") \
+                == "MemoryError"
+            if time.monotonic() > budget_end:
+                stop = "not_run_budget"
             if verdict.status in ("missing", "unloadable"):
                 permanent = verdict
             elif verdict.status == "timeout":
                 timeouts += 1
                 if timeouts >= limits.max_timeouts:
                     stop = "not_run_time"
-            elif verdict.status == "crash":
+            elif verdict.status == "crash" or memory:
                 crashes += 1
                 if crashes >= limits.max_crashes:
                     stop = "not_run_crash"

@@ -53,13 +53,14 @@ class Limits:
     case_s: float = 1.0
     load_s: float = 10.0
     cpu_s: int = 60
-    as_mb: int = 1024
+    as_mb: int = 768
     fsize_mb: int = 1
     nofile: int = 64
     nproc: int = 32
     output_chars: int = 4000
     max_timeouts: int = 3
-    max_crashes: int = 5
+    max_crashes: int = 5  # crashes and MemoryErrors in one exercise
+    exercise_s: float = 20.0  # wall time for all of one exercise's cases
 
 
 @dataclass

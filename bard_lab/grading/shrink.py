@@ -32,6 +32,12 @@ def _planner_variants(args: tuple) -> Iterator[tuple]:
             continue
         smaller = {o: c for o, c in items.items() if o != office}
         yield here, heading, smaller, [o for o in ring if o != office]
+    others = [o for o in ring if o != here]
+    if len(others) <= 12:  # two at once: a tie across the ring needs both sides to shrink
+        for k, a in enumerate(others):
+            for b in others[k + 1:]:
+                smaller = {o: c for o, c in items.items() if o not in (a, b)}
+                yield here, heading, smaller, [o for o in ring if o not in (a, b)]
     for office in list(items):
         yield here, heading, {o: c for o, c in items.items() if o != office}, list(ring)
     for office, count in items.items():
