@@ -3,11 +3,12 @@
 The expected answers stay here; the student's functions run in one sandboxed worker per
 submission (:class:`bard_lab.grading.sandbox.Sandbox`), restarted only after a timeout or a
 crash. After ``max_timeouts`` timeouts in one exercise its remaining cases are "not run
-(time limit)"; after ``max_crashes`` crashes or MemoryErrors, "not run (the worker kept crashing)"; and once
-an exercise's cases have taken ``exercise_s`` of wall time altogether, the rest are "not run
-(time limit)" too, so a slow-but-legal submission cannot hold up a class either. The first
-failure of each test group is shrunk to a minimal counterexample. Whatever happens the result
-is a valid results object: an internal error becomes a visible "grader error" entry, score 0.
+(time limit)"; after ``max_crashes`` crashes or MemoryErrors, "not run (the worker kept
+crashing)"; and once an exercise's cases have used ``exercise_s`` of wall time altogether,
+the rest are "not run (time limit)" too, so a slow-but-legal submission cannot hold up a
+class either. The first failure of each test group is shrunk to a minimal counterexample.
+Whatever happens the result is a valid results object: an internal error becomes a visible
+"grader error" entry, score 0.
 
 Example:
     >>> report = grade_submission("tests/fixtures/submissions/reference.py")  # doctest: +SKIP
