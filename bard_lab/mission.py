@@ -14,13 +14,14 @@ Example:
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from numbers import Integral
 from typing import Any
 
-from .errors import BardLabError
+from .errors import BardLabError, RobotError
 from .planner import HEADINGS, plan_next
 from .topomap import Node, Topomap
 
@@ -215,6 +216,11 @@ class Mission:
             try:
                 return getattr(self.driver, action)(
                     *args, min(self.deadline_s, now + self.place_limit_s))
+            except RobotError as exc:
+                raise MissionError(
+                    f"{action} failed after {self.map.me} going {self.heading}: {exc}",
+                    expected=f"{action} to finish", seen=str(exc),
+                ) from exc
             except DeadlineReached as exc:
                 if self.robot.time <= self.deadline_s:
                     raise MissionError(
@@ -230,16 +236,19 @@ class Mission:
         )
 
     # ---- checks ---------------------------------------------------------------------------
-    def check_place(self, node: Node, sighting: Sighting) -> None:
-        """The opening met must be the kind the map says comes next, and (in the simulator)
-        the place the ground truth shows beside the robot."""
-        where = f"after {self.map.me} going {self.heading}"
+    def check_kind(self, node: Node, sighting: Sighting) -> None:
+        """The opening met must be the kind the map says comes next."""
         if sighting.kind != node.kind:
             raise MissionError(
-                f"expected {node} {where}, but the opening looked like a {sighting.kind} "
-                f"(gap {sighting.gap_mm:.0f} mm)",
+                f"expected {node} after {self.map.me} going {self.heading}, but the opening "
+                f"looked like a {sighting.kind} (gap {sighting.gap_mm:.0f} mm)",
                 expected=str(node), seen=f"{sighting.kind} (gap {sighting.gap_mm:.0f} mm)",
             )
+
+    def check_truth(self, node: Node, sighting: Sighting) -> None:
+        """In the simulator, the place counted must be the one the ground truth showed
+        beside the robot while it crossed the opening (or turned the corner)."""
+        where = f"after {self.map.me} going {self.heading}"
         label = f"{'door' if node.kind == 'office' else 'corner'}:{node.name}"
         if sighting.truth and label not in sighting.truth:
             raise MissionError(
@@ -283,12 +292,14 @@ class Mission:
         """Follow the block to ``office`` counting every place on the way; stop in its door."""
         side = SIDE[self.heading]
         for node in self.map.path(office, self.heading):
-            sighting = self.drive("find_place", side)
-            self.check_place(node, sighting)
+            sighting = self.drive("find_place", side, node.kind)
+            self.check_kind(node, sighting)
+            if node.kind == "corner":
+                seen = self.drive("turn_corner", side, sighting)
+                sighting = replace(sighting, truth=sighting.truth | frozenset(seen or ()))
+            self.check_truth(node, sighting)
             self.map.advance(self.heading)
             self.event("pass", f"{node} (gap {sighting.gap_mm:.0f} mm)", office=node.office)
-            if node.kind == "corner":
-                self.drive("turn_corner", side, sighting)
         self.drive("stop_at_door", side)
 
     def deliver_here(self, office: int) -> None:
@@ -423,191 +434,283 @@ def plot_run(log: MissionLog, ax: Any = None) -> Any:
     return ax
 
 
-# ---- the driver: BARD's motion round the block, on the Robot API -------------------------------
+# ---- the driver: BARD's motion round the block --------------------------------------------------
 
-@dataclass
+@dataclass(frozen=True)
 class DriveParams:
-    """The driver's settings, in sensor counts, Khepera speed units and mm."""
+    """The driver's numbers, in sensor counts, Khepera speed units and mm.
 
-    speed_units: int = 8             # cruising speed (64 mm/s)
-    target_counts: int = 250         # side reading held while following the wall
-    gain_units_per_count: float = 0.02  # steering (speed units) per count of side error
-    max_steer_units: int = 4         # steering limit
-    near_counts: int = 700           # diagonal reading: too close, turn away (the paper's limit)
-    front_counts: int = 500          # front reading: a wall ahead (an inside corner)
-    threshold_counts: int = 120      # opening detector: drop between two readings
-    rearm_counts: int = 150          # the wall is back (detector re-arms, the opening ends)
-    noise_gap_mm: float = 12.0       # openings shorter than this are noise, not places
-    corner_gap_mm: float = 0.0       # longer openings are corners; 0: 1.5 x the widest door
-    corner_run_mm: float = 25.0      # run on past a wall's end before turning round it
-    enter_mm: float = 95.0           # drive from the door line into the office
-    find_mm: float = 160.0           # at most this far to see the wall again after a turn
-    lost_mm: float = 250.0           # following with the wall out of sight this far: lost
+    The side reading rises steeply as the wall gets closer (about 800 counts at 25 mm of clear
+    space, 300 at 30 mm in the simulator's model), so the follower steers in proportion to how
+    far the side reading is from ``target_counts``, and turns away when the 45-degree sensor
+    shows the nose closing in. The opening detector of :mod:`bard_lab.detect` is fed one side
+    reading every ``sample_mm`` of travel, so that a door's edge gives a drop well above its
+    threshold at any speed, while drift stays below it.
+    """
+
+    speed_units: int = 8
+    target_counts: int = 800
+    deg_per_count: float = 0.016    # side error -> angle to the wall (degrees per count)
+    max_angle_deg: float = 8.0       # never aim more than this off the wall's direction
+    near_counts: int = 600           # 45-degree reading: nose closing in, aim away
+    units_per_deg: float = 0.5       # heading error -> steering (speed units per degree)
+    learn_mm: float = 60.0          # the wall's direction: mean heading over this distance
+    learn_band_counts: int = 1000     # ... of following within this of the target reading
+    max_turn_units: int = 3
+    front_counts: int = 450          # a wall ahead (an inside corner, or the corridor's end)
+    sample_mm: float = 6.0
+    threshold_counts: float = 150.0
+    rearm_counts: float = 200.0      # the side wall is back at this reading
+    low_counts: int = 100            # an opening is confirmed when the side reading is below
+    noise_gap_mm: float = 25.0       # an opening not confirmed within this is noise
+    door_min_mm: float = 45.0        # a door's opening is at least this long ...
+    door_max_mm: float = 110.0       # ... and at most this; longer ones are corners
+    corner_advance_mm: float = 45.0  # at an outside corner: from the confirmation to the turn
+    seek_angle_deg: float = 4.0      # looking for the wall: aim this much towards it
+    cross_angle_deg: float = 10.0    # crossing an opening: the same, to meet a door's far side
+    seek_mm: float = 150.0           # furthest to drive looking for a wall
+    lost_mm: float = 200.0           # following with no wall in view this far: lost
 
 
 class BehaviourDriver:
-    """Moves a robot round the office block for :func:`deliver`: follows the block wall on one
-    side, finds the next opening with the streaming opening detector, measures how long it is
-    (a door is short, a corner long, an inside corner is a wall ahead), turns corners, stops in
-    a door, enters and leaves offices, and turns round.
+    """Moves a robot round the office block for :func:`deliver`, on the Robot API: follows
+    the block wall on one side, finds the next door or corner with the streaming opening
+    detector (or a wall ahead: an inside corner), measures the opening by holding its course
+    until the wall is back, turns corners, stops in a door, and enters, leaves and turns round
+    with :func:`bard_lab.behaviors.enter_office`, ``exit_office`` and ``turn_around``.
 
-    State between calls: the robot is in the corridor beside the block, facing along it; after
-    :meth:`find_place` it is at the far end of the opening it measured.
+    Between actions the robot is in the corridor beside the block, facing along it.
+    ``trajectory_mm`` collects (t_s, x_mm, y_mm) in the simulator.
     """
 
-    def __init__(self, robot: Any, world: Any, params: DriveParams | None = None) -> None:
-        from . import khepera
+    def __init__(self, robot: Any, world: Any = None, params: DriveParams | None = None) -> None:
+        from . import behaviors, khepera
         from .detect import OpeningDetector
 
-        self.robot, self.p = robot, params or DriveParams()
-        self.khepera, self._detector_class = khepera, OpeningDetector
-        widths = [p.door.width_mm for p in getattr(world, "places", [])
-                  if getattr(p, "door", None) is not None]
-        self.corner_gap_mm = self.p.corner_gap_mm or 1.5 * max(widths, default=70.0)
-        self.last: Sighting | None = None
+        self.robot, self.b, self.p = robot, behaviors, params or DriveParams()
+        self.k, self.detector_class = khepera, OpeningDetector
+        self.moves = behaviors.WallFollowParams(move_speed_units=self.p.speed_units,
+                                                door_centre_mm=0.0)
+        self.labels: list[str] = []
         self.trajectory_mm: list[tuple[float, float, float]] = []
         self.truth = getattr(robot, "truth", None)
+        self.last: Sighting | None = None
+        self.visit: Any = None
+        self.at_inside_corner = False  # a door ran into a wall ahead: the corner is here
+        self.wall_deg = 0.0  # the odometry heading of the wall being followed
+        self.confirmed_mm = 0.0  # from the detection to the confirmation of the last opening
+        self.after_inside_turn = False  # just turned an inside corner: a door may start here
 
-    # ---- low-level -------------------------------------------------------------------------
-    def _sensors(self, side: str) -> tuple[int, int, int]:
-        """(side, diagonal, front) readings for ``side``."""
+    # ---- sensing and bookkeeping -------------------------------------------------------------
+    def _read(self, side: str) -> tuple[int, int, int]:
+        """(side 90, side 45, front) readings."""
         prox = self.robot.proximity()
-        if side == "right":
-            return prox[5], prox[4], max(prox[2], prox[3])
-        return prox[0], prox[1], max(prox[2], prox[3])
+        s, d = (5, 4) if side == "right" else (0, 1)
+        self._record(side)
+        return prox[s], prox[d], max(prox[2], prox[3])
+
+    def _record(self, side: str | None = None) -> None:
+        """Log the pose, and what the ground truth shows beside the robot (simulator only)."""
+        if self.truth is not None:
+            t = self.truth()
+            self.trajectory_mm.append((self.robot.time, t.x_mm, t.y_mm))
+            if side is not None:
+                self.labels.append(getattr(t, side))
 
     def _odometer_mm(self) -> float:
         left, right = self.robot.wheel_counts()
-        return (left + right) / 2 * self.khepera.MM_PER_PULSE
-
-    def _record(self) -> Any:
-        """Log the pose and return the ground truth (simulator only; None on a real robot)."""
-        if self.truth is None:
-            return None
-        t = self.truth()
-        self.trajectory_mm.append((self.robot.time, t.x_mm, t.y_mm))
-        return t
+        return (left + right) / 2 * self.k.MM_PER_PULSE
 
     def _check_time(self, deadline_s: float, doing: str) -> None:
         if self.robot.time > deadline_s:
             self.robot.stop()
             raise DeadlineReached(f"still {doing}", expected="the next place", seen=doing)
 
-    def _steer(self, side: str, reading: int, diagonal: int) -> tuple[int, int]:
-        """Wheel speeds that hold the side reading at the target (positive turns to the wall)."""
+    def _heading_deg(self) -> float:
+        """The heading from the wheel encoders (odometry), degrees counter-clockwise."""
+        left, right = self.robot.wheel_counts()
+        return math.degrees((right - left) * self.k.MM_PER_PULSE / self.k.WHEEL_BASE_MM)
+
+    def _steer(self, aim_deg: float) -> tuple[int, int]:
+        """Speeds that turn the robot to the odometry heading ``aim_deg``."""
         p = self.p
-        if diagonal > p.near_counts:
-            turn = -p.max_steer_units
-        else:
-            turn = p.gain_units_per_count * (p.target_counts - max(reading, diagonal // 2))
-            turn = max(-p.max_steer_units, min(p.max_steer_units, round(turn)))
-        towards = turn if side == "right" else -turn
-        return p.speed_units + towards, p.speed_units - towards
+        error = (aim_deg - self._heading_deg() + 180.0) % 360.0 - 180.0
+        turn = max(-p.max_turn_units, min(p.max_turn_units, round(p.units_per_deg * error)))
+        return p.speed_units - turn, p.speed_units + turn
+
+    def _aim_deg(self, side: str, reading: int, diagonal: int) -> float:
+        """Where to point: along the wall, turned away from it in proportion to how much
+        the side reading is above the target (towards it when below), within
+        ``max_angle_deg``; fully away when the 45-degree sensor shows the nose closing in."""
+        p = self.p
+        away = p.max_angle_deg if diagonal > p.near_counts else max(
+            -p.max_angle_deg, min(p.max_angle_deg, p.deg_per_count * (reading - p.target_counts)))
+        return self.wall_deg + (away if side == "right" else -away)
+
+    # ---- the driving loops -----------------------------------------------------------------
+    def _follow(self, side: str, deadline_s: float, resume: bool = False) -> str:
+        """Follow the wall until an opening starts ("opening") or a wall is ahead ("ahead").
+        With ``resume`` (going on after a blip), a side reading already below ``low_counts``
+        is an opening too: the detector's previous reading was taken before the blip."""
+        p = self.p
+        detector = self.detector_class(p.threshold_counts, p.rearm_counts)
+        fed_mm = seen_mm = last_mm = self._odometer_mm()
+        first = True
+        while True:
+            self._check_time(deadline_s, f"following the wall on the {side}")
+            reading, diagonal, front = self._read(side)
+            now_mm = self._odometer_mm()
+            if front >= p.front_counts:
+                self.robot.stop()
+                return "ahead"
+            if reading < p.low_counts and (resume or not first):
+                return "opening"  # a slow fall the detector missed, or still in an opening
+            if first or now_mm - fed_mm >= p.sample_mm:
+                first, fed_mm = False, now_mm
+                if detector.update(reading):
+                    return "opening"
+            if abs(reading - p.target_counts) <= p.learn_band_counts:
+                # the odometry heading drifts (the wheels slip): re-learn where the wall runs
+                # as the average heading over the last ``learn_mm`` of following, while the
+                # wall is near the set-point (so the robot is running along it)
+                weight = min(1.0, (now_mm - last_mm) / p.learn_mm)
+                error = (self._heading_deg() - self.wall_deg + 180.0) % 360.0 - 180.0
+                self.wall_deg += weight * error
+            last_mm = now_mm
+            if reading >= p.rearm_counts:
+                seen_mm = now_mm
+            elif now_mm - seen_mm > p.lost_mm:
+                self.robot.stop()
+                raise MissionError(
+                    f"lost the wall on the {side}: not seen for {p.lost_mm:g} mm",
+                    expected=f"the block wall on the {side}", seen=f"side reading {reading}")
+            self.robot.set_speed(*self._steer(self._aim_deg(side, reading, diagonal)))
+
+    def _straight(self, side: str, deadline_s: float, max_mm: float, doing: str,
+                  until_low: bool = False, towards_deg: float = 0.0) -> tuple[str, float]:
+        """Hold the course until the side wall is in view ("wall"; with ``until_low``: until
+        the side reading is below ``low_counts``, "low"), a wall is ahead ("ahead") or
+        ``max_mm`` is driven ("far"), aiming ``towards_deg`` off the wall's direction towards
+        it. Returns why, and the distance driven."""
+        p = self.p
+        start_mm = self._odometer_mm()
+        aim_deg = self.wall_deg + (-towards_deg if side == "right" else towards_deg)
+        while True:
+            self.robot.set_speed(*self._steer(aim_deg))
+            self._check_time(deadline_s, doing)
+            reading, _, front = self._read(side)
+            gone_mm = self._odometer_mm() - start_mm
+            side_why = ("low" if reading < p.low_counts else "") if until_low else (
+                "wall" if reading >= p.rearm_counts else "")
+            why = (side_why or ("ahead" if front >= p.front_counts else "")
+                   or ("far" if gone_mm >= max_mm else ""))
+            if why:
+                self.robot.stop()
+                return why, gone_mm
 
     # ---- actions for deliver() ---------------------------------------------------------------
     def start(self, side: str, deadline_s: float) -> None:
-        """The robot starts beside a door, facing along the block: nothing to do but log."""
+        """The robot starts beside its office's door, facing along the block."""
+        self.wall_deg = self._heading_deg()
         self._record()
 
-    def find_place(self, side: str, deadline_s: float) -> Sighting:
-        """Follow the wall to the next opening and measure it. Starting beside an opening
-        (a door just left), first drive straight on until the wall is back in view."""
-        self._regain_wall(side, deadline_s)
+    def find_place(self, side: str, kind: str, deadline_s: float) -> Sighting:
+        """Follow the wall to the next place (the map says a ``kind`` comes next) and judge it:
+        an opening whose wall comes back within a door's length is a door; a longer one, or
+        one that runs into a wall ahead before a door's length, is a corner; a wall ahead
+        while following is an inside corner."""
+        p = self.p
+        if self.at_inside_corner:
+            self.at_inside_corner = False
+            return Sighting("corner", 0.0, frozenset(self.labels[-10:]))
+        if self.after_inside_turn:
+            self.after_inside_turn = False
+            reading, _, _ = self._read(side)
+            if reading < p.rearm_counts:  # a door starts right after the inside corner
+                return self._measure(side, kind, deadline_s)
+        why, _ = self._straight(side, deadline_s, p.seek_mm, "looking for the wall",
+                                towards_deg=p.seek_angle_deg)
+        if why == "far":
+            raise MissionError(f"lost the wall on the {side}: not seen within {p.seek_mm:g} mm",
+                               expected=f"the block wall on the {side}", seen="no wall")
+        resume = False
         while True:
-            sighting = self._next_opening(side, deadline_s)
-            if sighting.kind == "corner" or sighting.gap_mm >= self.p.noise_gap_mm:
-                self.last = sighting
+            self.labels = []
+            if why == "ahead" or self._follow(side, deadline_s, resume) == "ahead":
+                return Sighting("corner", 0.0, frozenset(self.labels[-10:]))
+            sighting = self._measure(side, kind, deadline_s)
+            if sighting is not None:
                 return sighting
+            resume = True
 
-    def _next_opening(self, side: str, deadline_s: float) -> Sighting:
+    def _measure(self, side: str, kind: str, deadline_s: float) -> Sighting | None:
+        """Cross an opening the detector has just reported. It is confirmed when the side
+        reading falls below ``low_counts`` within ``noise_gap_mm`` (else it was noise: None),
+        and ends when the wall is back, a wall is ahead, or it is longer than any door."""
         p = self.p
-        detector = self._detector_class(p.threshold_counts, p.rearm_counts)
-        lost_from = None
-        while True:
-            self._check_time(deadline_s, f"following the wall on the {side}")
-            reading, diagonal, front = self._sensors(side)
-            truth = self._record()
-            if front > p.front_counts:  # a wall ahead: an inside corner
-                self.robot.stop()
-                seen = {getattr(truth, side)} if truth is not None else set()
-                return Sighting("corner", 0.0, frozenset(seen))
-            if detector.update(reading):
-                return self._measure(side, deadline_s)
-            if reading < p.rearm_counts // 2:
-                lost_from = self._odometer_mm() if lost_from is None else lost_from
-                if self._odometer_mm() - lost_from > p.lost_mm:
-                    self.robot.stop()
-                    raise MissionError(f"lost the wall on the {side}: nothing seen for "
-                                       f"{p.lost_mm:g} mm", expected=f"the block wall on the "
-                                       f"{side}", seen=f"side reading {reading}")
-            else:
-                lost_from = None
-            self.robot.set_speed(*self._steer(side, reading, diagonal))
+        self.labels = []
+        why, gap_mm = self._straight(side, deadline_s, p.noise_gap_mm, "crossing an opening",
+                                     until_low=True)
+        if why == "far":
+            return None
+        self.confirmed_mm = gap_mm
+        if why == "low":
+            why, more_mm = self._straight(side, deadline_s, p.door_max_mm - gap_mm,
+                                          "crossing an opening", towards_deg=p.cross_angle_deg)
+            gap_mm += more_mm
+        labels = frozenset(self.labels)
+        if why == "wall":
+            self.last = Sighting("office", gap_mm, labels)
+        elif why == "ahead" and kind == "office" and gap_mm >= p.door_min_mm:
+            self.last = Sighting("office", gap_mm, labels)  # a door that ends at an inside corner
+            self.at_inside_corner = True
+        else:
+            self.last = Sighting("corner", gap_mm, labels)
+        return self.last
 
-    def _measure(self, side: str, deadline_s: float) -> Sighting:
-        """Drive straight through an opening until the wall is back (a door) or it has gone on
-        longer than any door (a corner). Returns the sighting; the robot is at its far end."""
-        p = self.p
-        start_mm, seen = self._odometer_mm(), set()
-        self.robot.set_speed(p.speed_units, p.speed_units)
-        while True:
-            self._check_time(deadline_s, "crossing an opening")
-            reading, _, front = self._sensors(side)
-            truth = self._record()
-            if truth is not None:
-                seen.add(getattr(truth, side))
-            gap = self._odometer_mm() - start_mm
-            if reading >= p.rearm_counts:
-                self.robot.stop()
-                return Sighting("office", gap, frozenset(seen))
-            if gap > self.corner_gap_mm or front > p.front_counts:
-                self.robot.stop()
-                return Sighting("corner", gap, frozenset(seen))
-
-    def turn_corner(self, side: str, sighting: Sighting, deadline_s: float) -> None:
-        """Round a corner: an outside one (the wall ended) turns towards ``side``, an inside
-        one (a wall ahead) turns away from it."""
+    def turn_corner(self, side: str, sighting: Sighting, deadline_s: float) -> set[str]:
+        """Round the corner just found: towards ``side`` at an outside corner (the wall
+        ended), away from it at an inside one (a wall ahead). Returns what the ground truth
+        showed beside the robot meanwhile (simulator only)."""
+        self.labels = []
         towards = self.robot.turn_right if side == "right" else self.robot.turn_left
         away = self.robot.turn_left if side == "right" else self.robot.turn_right
+        speed = self.p.speed_units
+        clockwise = -1.0 if side == "right" else 1.0  # turning towards the wall side
         if sighting.gap_mm == 0.0:
-            away(90)
+            away(90, speed)
+            self.wall_deg -= 90.0 * clockwise
+            self.after_inside_turn = True
         else:
-            self.robot.move_forward(self.p.corner_run_mm - sighting.gap_mm)
-            towards(90)
-        self._record()
-
-    def _regain_wall(self, side: str, deadline_s: float) -> None:
-        """Drive straight until the side sensor sees the wall again."""
-        start_mm = self._odometer_mm()
-        self.robot.set_speed(self.p.speed_units, self.p.speed_units)
-        while self._sensors(side)[0] < self.p.rearm_counts:
-            self._check_time(deadline_s, f"looking for the wall on the {side}")
-            self._record()
-            if self._odometer_mm() - start_mm > self.p.find_mm:
-                self.robot.stop()
-                raise MissionError(f"lost the wall on the {side}: not seen within "
-                                   f"{self.p.find_mm:g} mm", expected=f"a wall on the {side}",
-                                   seen="nothing")
-        self.robot.stop()
+            back_mm = sighting.gap_mm - self.confirmed_mm  # driven since the confirmation
+            self.robot.move_forward(self.p.corner_advance_mm - back_mm, speed)
+            self._record(side)
+            towards(90, speed)
+            self.wall_deg += 90.0 * clockwise
+        self._record(side)
+        return set(self.labels)
 
     def stop_at_door(self, side: str, deadline_s: float) -> None:
-        """Back up from the far end of the door just measured to its middle."""
-        if self.last is not None and self.last.kind == "office":
-            self.robot.move_forward(-self.last.gap_mm / 2)
+        """Drive back from the far end of the door just measured to its middle: the edges
+        were seen by the side sensor, which is ahead of the robot's centre."""
+        last = self.last if self.last is not None and self.last.kind == "office" else None
+        if last is not None:
+            ahead_mm = self.k.SENSOR_POSES[self.k.RIGHT_SIDE].x_mm
+            self.robot.move_forward(-(last.gap_mm / 2 - ahead_mm), self.p.speed_units)
         self.last = None
+        self.at_inside_corner = False  # the entry goes in from the middle of the door
         self._record()
 
     def enter_office(self, side: str, deadline_s: float) -> None:
-        (self.robot.turn_right if side == "right" else self.robot.turn_left)(90)
-        self.robot.move_forward(self.p.enter_mm)
+        self.visit = self.b.enter_office(self.robot, side, params=self.moves)
         self._record()
 
     def exit_office(self, side: str, deadline_s: float) -> None:
-        self.robot.move_forward(-self.p.enter_mm)
-        (self.robot.turn_left if side == "right" else self.robot.turn_right)(90)
+        self.b.exit_office(self.robot, self.visit, "same", params=self.moves)
         self._record()
 
     def turn_round(self, side: str, deadline_s: float) -> None:
         """Turn 180 degrees in the corridor; the block is then on ``side``."""
-        self.robot.turn_left(180)
+        self.b.turn_around(self.robot, "left" if side == "right" else "right", params=self.moves)
+        self.wall_deg += 180.0
         self._record()

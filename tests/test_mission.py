@@ -84,7 +84,7 @@ class FakeDriver:
     def start(self, side, deadline_s):
         self._op("start", side, deadline_s)
 
-    def find_place(self, side, deadline_s):
+    def find_place(self, side, kind, deadline_s):
         self._op("find_place", side, deadline_s)
         self.at = (self.at + self.dir) % len(self.names)
         name = self.names[self.at]
@@ -264,7 +264,7 @@ def test_no_progress_limit_is_passed_to_the_driver():
 
 def test_driver_failure_stops_the_robot():
     lost = MissionError("lost the wall on the right", expected="wall", seen="nothing")
-    robot, _, exc = run([103], driver_options={"fail": {3: lost}})
+    robot, _, exc = run([103], driver_options={"fail": {4: lost}})
     assert exc is lost and robot.stops >= 1
     assert exc.log.places == ["A"]
 
