@@ -665,6 +665,7 @@ def _lines(path: str | os.PathLike[str]) -> tuple[list[str], bool]:
             text = f.read()
     except UnicodeDecodeError as exc:
         raise TraceError(f"not a text (UTF-8) file: {exc}", path=path) from None
+    text = text.removeprefix("\ufeff")  # a byte-order mark from a Windows editor
     if text == "":
         raise TraceError("the file is empty", path=path)
     terminated = text.endswith("\n")

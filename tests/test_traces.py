@@ -322,6 +322,13 @@ def test_bad_file_names_the_line(tmp_path: Path, mutate, message: str) -> None:
     assert isinstance(info.value, ValueError)
 
 
+def test_windows_line_ends_and_bom_load(tmp_path: Path) -> None:
+    path, lines = _good_file(tmp_path)
+    path.write_bytes(b"\xef\xbb\xbf" + "\r\n".join(lines).encode() + b"\r\n")
+    trace = load_trace(path)
+    assert len(trace) == 6 and trace.complete and trace.meta["robot"] == "simulated"
+
+
 def test_other_bad_files(tmp_path: Path) -> None:
     empty = tmp_path / "empty.csv"
     empty.write_text("")
