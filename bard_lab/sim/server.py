@@ -53,6 +53,8 @@ from .robot import SimRobot
 ADC_VALUES = (512, 512, 512, 0, 0, 0)
 #: How often the simulation is caught up with the wall clock while the motors run (s).
 TICK_S = 0.02
+#: The loop sleeps until this long before a reply is due, then polls the clock (s).
+SPIN_S = 0.0006
 #: How long a refused second TCP client may stay connected without sending a command (s).
 REFUSED_LINGER_S = 5.0
 
@@ -361,7 +363,9 @@ class _Transport:
         self.baud = baud
         self.char_s = khepera.line_time_s(1, baud)
         self.framer = LineFramer(engine.profile.max_line_chars)
-        self._stop = threading.Event()
+        # a plain flag, not a threading.Event: stop() runs in signal handlers, and Event.set()
+        # there can deadlock on the lock the interrupted Event.wait() holds
+        self._stopping = False
         self._wake_r, self._wake_w = os.pipe()
         os.set_blocking(self._wake_w, False)
         self._running = threading.Event()
@@ -381,7 +385,7 @@ class _Transport:
 
     def stop(self) -> None:
         """Ask :meth:`serve_forever` to return (from any thread or a signal handler)."""
-        self._stop.set()
+        self._stopping = True
         try:
             os.write(self._wake_w, b"!")  # wake the loop from its select()
         except OSError:
@@ -403,13 +407,25 @@ class _Transport:
             self._tx_free = begin + len(reply) * self.char_s
             self._outbox.append((self._tx_free, reply))
 
+    def _next_due(self) -> float | None:
+        times = [q[0][0] for q in (self._inbox, self._outbox) if q]
+        return min(times) if times else None
+
     def _timeout(self, now: float) -> float:
-        times = [TICK_S if self.engine.busy() else 0.25]
-        if self._inbox:
-            times.append(self._inbox[0][0] - now)
-        if self._outbox:
-            times.append(self._outbox[0][0] - now)
-        return max(0.0, min(times))
+        """How long the loop may wait: it wakes ``SPIN_S`` early for the next due reply."""
+        due = self._next_due()
+        idle = TICK_S if self.engine.busy() else 0.25
+        if due is None:
+            return idle
+        return max(0.0, min(idle, due - now - SPIN_S))
+
+    def _spin_to_due(self) -> None:
+        """Wait out the last fraction of a millisecond to the next due reply by polling the
+        clock: select() alone wakes up too late for an exact 38400-baud line."""
+        due = self._next_due()
+        if due is not None and due - time.monotonic() <= SPIN_S:
+            while time.monotonic() < due:
+                pass
 
     def _take_outgoing(self, now: float) -> bytes:
         out = bytearray()
@@ -470,11 +486,11 @@ class PtyServer(_Transport):
 
     def _serve(self) -> None:
         master = self.master
-        while not self._stop.is_set():
+        while not self._stopping:
             now = time.monotonic()
             timeout = self._timeout(now) if self._connected else 0.02
             readable, _, _ = select.select([master, self._wake_r], [], [], min(timeout, 0.25))
-            if self._stop.is_set():
+            if self._stopping:
                 break
             readable = [fd for fd in readable if fd == master]
             if readable or not self._connected:
@@ -493,13 +509,14 @@ class PtyServer(_Transport):
                         self._connected = False
                         self._client_gone()
                     self.engine.advance()
-                    self._stop.wait(0.02)  # look again shortly
+                    select.select([self._wake_r], [], [], 0.02)  # look again shortly
                     continue
                 if not self._connected:
                     self._connected = True
                     self.clients_served += 1
                 if data:
                     self._received(data, time.monotonic())
+            self._spin_to_due()
             now = time.monotonic()
             self._due_work(now)
             out = self._take_outgoing(now)
@@ -550,14 +567,14 @@ class TcpServer(_Transport):
         super().__init__(engine, baud)
 
     def _serve(self) -> None:
-        while not self._stop.is_set():
+        while not self._stopping:
             now = time.monotonic()
             watch = [self.listener, self._wake_r, *self._refused]
             if self.client is not None:
                 watch.append(self.client)
             timeout = min(self._timeout(now), 0.25)
             readable, _, _ = select.select(watch, [], [], timeout)
-            if self._stop.is_set():
+            if self._stopping:
                 break
             now = time.monotonic()
             if self.client is not None and self.client in readable:
@@ -574,6 +591,8 @@ class TcpServer(_Transport):
             for conn in list(self._refused):
                 if conn in readable or self._refused[conn] < now:
                     self._refuse(conn)
+            self._spin_to_due()
+            now = time.monotonic()
             self._due_work(now)
             out = self._take_outgoing(now)
             if out and self.client is not None:
