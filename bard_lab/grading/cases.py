@@ -426,6 +426,14 @@ _GENERATORS = {
 }
 
 
+def fits_group(name: str, group: str, args: tuple) -> bool:
+    """Whether ``args`` still exercise the rule or situation of test group ``group``."""
+    try:
+        return bool(_GENERATORS[name][1](group, args))
+    except (ValueError, KeyError, IndexError, GraderError):
+        return False
+
+
 def generate_cases(name: str, seed: int | str, per_group: int) -> list[Case]:
     """``per_group`` random cases for each of the exercise's groups (deterministic in seed)."""
     ex = exercise(name)

@@ -4,7 +4,8 @@ Given a case the student's function fails, try smaller variants (fewer offices o
 fewer destinations, fewer messages, office numbers renamed 101, 102, ...; for the detector a
 shorter trace) and keep any that still fails, until none does or the budget of calls runs
 out. Each variant's expected answer comes from the reference solution again, and a variant
-must stay in the same class (good input stays good, bad input stays bad).
+must stay in the same class (good input stays good, bad input stays bad) and still exercise
+its test group's rule (a rule-4 tie stays a rule-4 tie).
 
 Example:
     >>> from bard_lab.grading.cases import make_case
@@ -20,7 +21,7 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Callable, Iterator
 
-from .cases import Case, Raises, make_case
+from .cases import Case, Raises, fits_group, make_case
 from .errors import GraderError
 
 
@@ -106,6 +107,8 @@ def _rename(case: Case) -> tuple | None:
 
 
 def _candidate(case: Case, args: tuple) -> Case | None:
+    if case.group and not fits_group(case.exercise, case.group, args):
+        return None  # keep the counterexample about the same rule
     try:
         new = make_case(case.exercise, case.group, args, f"{case.name} (shrunk)")
     except GraderError:

@@ -34,10 +34,9 @@ import traceback
 MAX_ITEMS = 20000  # elements described in one reply at most
 MAX_TEXT = 2000  # characters kept of a string or a message
 REFERENCES = {
-    "bard_lab.planner": ("plan_next", "plan_route", "plan_optimal", "_steps", "_way"),
+    "bard_lab.planner": ("plan_next", "plan_route", "plan_optimal"),
     "bard_lab.topomap": ("ring_distance", "Topomap.distance"),
     "bard_lab.detect": ("detect_openings", "OpeningDetector"),
-    "bard_lab.grading.reference": ("*",),
 }
 CLONE_NEWNET = 0x40000000
 
@@ -66,11 +65,6 @@ _ORIGINALS = {}  # id(original object) -> blocked replacement
 
 def _block_module(module, names):
     for name in names:
-        if name == "*":
-            for attr, value in list(vars(module).items()):
-                if callable(value) and not attr.startswith("__"):
-                    _replace(module, attr, value, f"{module.__name__}.{attr}")
-            continue
         owner, _, attr = name.rpartition(".")
         target = getattr(module, owner) if owner else module
         value = getattr(target, attr, None)

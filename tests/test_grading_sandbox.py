@@ -1,0 +1,143 @@
+"""The worker sandbox: another user, limits, no network, private channel, references off."""
+
+from __future__ import annotations
+
+import os
+import socket
+
+import pytest
+
+from bard_lab.grading.sandbox import Limits, Sandbox, _proc_entries, is_root
+
+PROBE = '''
+import os, resource, socket, sys
+
+def whoami():
+    return os.getuid(), os.getgid(), os.getgroups(), os.getpid()
+
+def limits():
+    names = ("RLIMIT_AS", "RLIMIT_NOFILE", "RLIMIT_FSIZE", "RLIMIT_NPROC", "RLIMIT_CPU")
+    return [resource.getrlimit(getattr(resource, n))[0] for n in names]
+
+def folder():
+    return os.getcwd(), sorted(os.listdir("."))
+
+def read(path):
+    with open(path) as f:
+        return f.read()
+
+def connect(port):
+    socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+    return "connected"
+
+def talk():
+    print("to stdout")
+    print("to stderr", file=sys.stderr)
+    os.write(1, b"raw fd 1\\n")
+    return 7
+
+def sleep_forever():
+    import time
+    time.sleep(60)
+
+def planner_ref():
+    from bard_lab.planner import plan_next
+    return plan_next(101, "cw", {102: 1}, [101, 102])
+
+def kit_ref():
+    import bard_lab, bard_lab.detect, bard_lab.topomap
+    out = []
+    for call in (lambda: bard_lab.detect.detect_openings([3, 1], 1),
+                 lambda: bard_lab.detect.OpeningDetector(1),
+                 lambda: bard_lab.topomap.Topomap(["101", "A", "102"]).distance(102, 101)):
+        try:
+            call()
+            out.append("ran")
+        except Exception as exc:
+            out.append(type(exc).__name__)
+    return out
+
+def kit_parts():
+    from bard_lab.planner import route_cost
+    return route_cost([(102, "cw")], 101, "cw", [101, 102, 103])
+'''
+
+
+@pytest.fixture()
+def box():
+    with Sandbox(PROBE, "probe.py", Limits(case_s=2.0)) as b:
+        yield b
+
+
+def call(box, fn, *args):
+    result = box.call(fn, tuple(f"a{k}" for k in range(len(args))), args)
+    return result
+
+
+def test_the_worker_is_another_process_and_as_root_another_user(box):
+    r = call(box, "whoami")
+    uid, gid, groups, pid = (x["v"] if x["t"] == "int" else x for x in r.value["v"])
+    assert pid != os.getpid()
+    if is_root():
+        assert uid >= 65100 and uid != 0 and gid == 65534 and groups["v"] == []
+    else:
+        assert uid == os.getuid()
+
+
+def test_resource_limits_and_an_empty_private_folder(box):
+    values = [x["v"] for x in call(box, "limits").value["v"]]
+    assert values[0] == 768 * 1024 * 1024 and values[1] == 64
+    assert values[2] == 1024 * 1024 and values[4] == 60
+    if is_root():
+        assert values[3] == 32
+    cwd, listing = (x for x in call(box, "folder").value["v"])
+    assert listing["v"] == [] and cwd["v"] != os.getcwd()
+
+
+@pytest.mark.skipif(not is_root(), reason="only root can hide files from the worker")
+def test_the_worker_cannot_read_the_graders_files(box, tmp_path):
+    secret = tmp_path / "bank-seed.txt"
+    secret.write_text("s3cret")
+    os.chmod(tmp_path, 0o700)
+    r = call(box, "read", str(secret))
+    assert r.status == "raised" and r.exc["type"] == "PermissionError"
+
+
+@pytest.mark.skipif(not is_root(), reason="a network namespace needs root")
+def test_no_network_not_even_loopback(box):
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+    try:
+        r = call(box, "connect", server.getsockname()[1])
+    finally:
+        server.close()
+    assert r.status == "raised" and r.exc["type"] in ("OSError", "ConnectionRefusedError",
+                                                       "TimeoutError")
+
+
+def test_output_is_captured_apart_from_the_channel(box):
+    r = call(box, "talk")
+    assert r.status == "ok" and r.value == {"t": "int", "v": 7}
+    box.close()
+    assert "to stdout" in box.output and "to stderr" in box.output and "raw fd 1" in box.output
+
+
+def test_a_timeout_restarts_the_worker_and_leaves_nothing_running(box):
+    r = call(box, "sleep_forever")
+    assert r.status == "timeout" and 1.9 < r.seconds < 3
+    assert call(box, "talk").status == "ok" and box.starts == 2
+    uid = box.slot.uid
+    box.close()
+    if is_root():
+        assert not [p for p in _proc_entries() if p[3] == uid]
+
+
+def test_the_kits_reference_solutions_raise_in_the_worker(box):
+    r = call(box, "planner_ref")
+    assert r.status == "raised" and r.exc["type"] == "ReferenceSolutionBlocked"
+    assert "switched off while grading" in r.exc["msg"]
+    out = [x["v"] for x in call(box, "kit_ref").value["v"]]
+    assert out == ["ReferenceSolutionBlocked"] * 3
+    r = call(box, "kit_parts")
+    assert r.status == "ok" and r.value["v"] == 1  # the rest of the kit still works
