@@ -1,0 +1,163 @@
+"""`bard-lab grade` and `bard-lab bundle`: files written, exit codes, the Gradescope bundle."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+
+import pytest
+from grading_support import FIXTURES, assert_gradescope
+
+from bard_lab.cli import main
+from bard_lab.grading.bundle import unpack_bundle
+from bard_lab.grading.sandbox import worker_python
+
+
+def notebook_from(py_source: str) -> str:
+    cells = [
+        "%matplotlib inline\nimport bard_lab\nfrom bard_lab.grading import check\n",
+        py_source,
+        "robot = bard_lab.connect('sim')\nrobot.move_forward(100)\n",
+        "check('plan_next', plan_next)\n",
+        "!echo hello\n",
+    ]
+    return json.dumps({"cells": [{"cell_type": "code", "source": c, "metadata": {},
+                                  "outputs": [], "execution_count": None} for c in cells],
+                       "metadata": {}, "nbformat": 4, "nbformat_minor": 5})
+
+
+def test_one_submission_writes_results_json_in_the_current_folder(tmp_path, monkeypatch,
+                                                                   capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["grade", str(FIXTURES / "correct.py")]) == 0
+    r = assert_gradescope(tmp_path / "results.json")
+    assert r["score"] == 100
+    assert "score 100" in capsys.readouterr().out
+
+
+def test_a_notebook_is_graded_from_its_definitions_only(tmp_path):
+    nb = tmp_path / "alice.ipynb"
+    nb.write_text(notebook_from((FIXTURES / "correct.py").read_text()))
+    out = tmp_path / "r.json"
+    assert main(["grade", str(nb), "--results", str(out)]) == 0
+    r = assert_gradescope(out)
+    assert r["score"] == 100
+    for dropped in ("%matplotlib inline", "robot = bard_lab.connect('sim')",
+                    "check('plan_next', plan_next)", "!echo hello"):
+        assert dropped in r["output"]
+
+
+def test_a_batch_writes_results_class_csv_and_pass_rates(tmp_path, capsys):
+    subs = tmp_path / "subs"
+    subs.mkdir()
+    shutil.copy(FIXTURES / "correct.py", subs / "alice.py")
+    shutil.copy(FIXTURES / "mutant_wrap.py", subs / "bob.py")
+    shutil.copy(FIXTURES / "hostile_syntax.py.txt", subs / "carol.py")
+    (subs / "dave.ipynb").write_text(notebook_from((FIXTURES / "correct.py").read_text()))
+    out = tmp_path / "graded"
+    assert main(["grade", str(subs), "--out", str(out), "--bank-seed", "99"]) == 0
+    scores = {}
+    for name in ("alice", "bob", "carol", "dave"):
+        scores[name] = assert_gradescope(out / name / "results.json")["score"]
+    assert scores["alice"] == scores["dave"] == 100 and scores["carol"] == 0
+    assert 0 < scores["bob"] < 100
+    with open(out / "class.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    assert rows[0][:2] == ["submission", "total"] and len(rows[0]) == 2 + 29
+    assert sorted(r[0] for r in rows[1:]) == ["alice", "bob", "carol", "dave"]
+    with open(out / "pass_rates.csv", newline="") as f:
+        rates = {r["test"]: r for r in csv.DictReader(f)}
+    wrap = rates["ring_distance: distances wrap around the ring"]
+    assert wrap["passed"] == "2" and wrap["submissions"] == "4"
+    progress = capsys.readouterr().err
+    assert "[4/4]" in progress
+
+
+@pytest.mark.parametrize("argv", [
+    ["grade", "x.py", "--bank", "b", "--bank-seed", "3"],
+    ["grade", "x.py", "--results", "r.json", "--out", "o"],
+    ["grade", "x.py", "--time-limit", "0"],
+])
+def test_usage_errors_exit_2(argv, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "x.py").write_text("")
+    assert main(argv) == 2
+
+
+def test_several_submissions_need_out(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["grade", str(FIXTURES / "correct.py"), str(FIXTURES / "reference.py")]) == 2
+
+
+def test_a_missing_submission_is_a_usage_error_but_still_leaves_results(tmp_path):
+    out = tmp_path / "r.json"
+    assert main(["grade", str(tmp_path / "nothere.py"), "--results", str(out)]) == 2
+    r = assert_gradescope(out)
+    assert r["score"] == 0 and "nothere.py" in r["output"]
+
+
+def test_an_empty_submission_folder_scores_zero(tmp_path):
+    (tmp_path / "sub").mkdir()
+    out = tmp_path / "r.json"
+    assert main(["grade", str(tmp_path / "sub"), "--results", str(out)]) == 0
+    r = assert_gradescope(out)
+    assert r["score"] == 0 and "No .py or .ipynb" in r["output"]
+
+
+def _bundle(tmp_path, seed="4711"):
+    assert main(["bundle", "--bank-seed", seed, str(tmp_path / "dist")]) == 0
+    return tmp_path / "dist" / "bard-lab-autograder.zip"
+
+
+def test_bundle_holds_setup_run_autograder_the_seed_and_the_pinned_kit(tmp_path):
+    import bard_lab
+
+    path = _bundle(tmp_path)
+    with zipfile.ZipFile(path) as zf:
+        names = set(zf.namelist())
+        assert {"setup.sh", "run_autograder", "bank/bank-seed.txt", "kit/pyproject.toml",
+                "kit/VERSION", "kit/bard_lab/grading/worker.py"} <= names
+        assert zf.read("bank/bank-seed.txt") == b"4711\n"
+        assert zf.read("kit/VERSION").decode().strip() == bard_lab.__version__
+        assert (zf.getinfo("run_autograder").external_attr >> 16) & 0o111
+        assert not any("__pycache__" in n for n in names)
+    assert path.stat().st_mode & 0o077 == 0  # it holds the secret seed
+
+
+def _run_autograder(root, python):
+    env = {**os.environ, "BARD_LAB_AUTOGRADER_ROOT": str(root),
+           "BARD_LAB_GRADER_PYTHON": python}
+    if os.geteuid() == 0:
+        env["BARD_LAB_WORKER_PYTHON"] = worker_python()
+    return subprocess.run([str(root / "source" / "run_autograder")], env=env,
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_the_bundle_grades_a_submission_like_gradescope(tmp_path):
+    root = tmp_path / "autograder"
+    unpack_bundle(_bundle(tmp_path), root / "source")
+    (root / "submission").mkdir(parents=True)
+    shutil.copy(FIXTURES / "correct.py", root / "submission" / "plan.py")
+    done = _run_autograder(root, sys.executable)
+    assert done.returncode == 0, done.stderr
+    r = assert_gradescope(root / "results" / "results.json")
+    assert r["score"] == 100 and "course's secret seed" in r["output"]
+
+
+def test_the_bundle_writes_results_even_when_the_grader_cannot_start(tmp_path):
+    root = tmp_path / "autograder"
+    unpack_bundle(_bundle(tmp_path), root / "source")
+    (root / "submission").mkdir(parents=True)
+    done = _run_autograder(root, "/bin/false")
+    assert done.returncode == 0
+    r = assert_gradescope(root / "results" / "results.json")
+    assert r["score"] == 0 and r["tests"][0]["name"] == "grader error"
+
+
+def test_bundle_needs_a_seed(tmp_path):
+    assert main(["bundle", "--bank-seed", " ", str(tmp_path)]) == 2
