@@ -234,3 +234,12 @@ def test_a_second_profile_is_just_another_table():
         toy.encode_command("D", 1, 1)
     with pytest.raises(CommandError):
         toy.encode_command("S", 10)
+
+
+def test_the_docs_table_has_a_row_for_every_command():
+    from pathlib import Path
+
+    doc = (Path(__file__).parent.parent / "docs" / "protocol.md").read_text(encoding="utf-8")
+    for letter in KHEPERA.commands:
+        assert f"| `{letter}` |" in doc, letter
+    assert doc.count("UNCONFIRMED") >= 1 and "## Choices" in doc

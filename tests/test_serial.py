@@ -53,7 +53,10 @@ class FakeKhepera:
     def reply(self, cmd: str) -> str:
         self.received.append(cmd)
         parts = cmd.split(",")
-        c, a = parts[0], [int(x) for x in parts[1:]] if cmd[:1] != "T" else []
+        try:
+            c, a = parts[0], [int(x) for x in parts[1:]] if cmd[:1] != "T" else []
+        except ValueError:
+            return "z,Protocol error"
         if c == "B" and not a:
             return "b,5.02,5.01"
         if c == "D" and len(a) == 2:
@@ -114,7 +117,8 @@ class FakeKhepera:
                         line, buf = buf.split(b"\n", 1)
                         if line:
                             try:
-                                conn.sendall(self.reply(line.decode()).encode() + b"\r\n")
+                                answer = self.reply(line.decode("latin-1"))
+                                conn.sendall(answer.encode() + b"\r\n")
                             except OSError:
                                 break
 
@@ -137,6 +141,7 @@ class FaultyLink:
         self.port = self.server.getsockname()[1]
         self.faults: deque = deque()
         self.always = None  # a fault applied to every reply
+        self.up_faults: deque = deque()  # faults on the commands, host -> robot
         self._stop = False
         self._thread = threading.Thread(target=self._relay, daemon=True)
         self._thread.start()
@@ -160,6 +165,8 @@ class FaultyLink:
                     data = client.recv(4096)
                     if not data:
                         return
+                    if self.up_faults:
+                        data = self.up_faults.popleft()(data)
                     up.sendall(data)
                 if up in ready:
                     data = up.recv(4096)
@@ -384,6 +391,21 @@ def test_one_bad_reply_is_retried_and_the_value_is_right(fake, link, fault):
     assert fake.received.count("N") == 2  # sent once more after the resync
     robot.set_speed(3, 3)  # the link is in step again
     assert fake.speeds == [3, 3]
+    robot.close()
+
+
+@pytest.mark.parametrize("fault,seen", [
+    # the command's LF lost: the robot sees nothing, then "D,5,5D,5,5" (rejected), then D,5,5
+    (lambda d: d[:-1], ["D,5,5D,5,5", "D,5,5"]),
+    (lambda d: d.replace(b"5", b"=", 1), ["D,=,5", "D,5,5"]),  # a damaged argument
+    (lambda d: b"\x00" + d, ["\x00D,5,5", "D,5,5"]),            # line noise before it
+])
+def test_damaged_command_is_retried(fake, link, fault, seen):
+    robot = _robot(link.url())
+    link.up_faults.append(fault)
+    robot.set_speed(5, 5)
+    assert fake.speeds == [5, 5]
+    assert fake.received[1:] == seen  # after B
     robot.close()
 
 
