@@ -11,7 +11,7 @@ from grading_support import FIXTURES
 from bard_lab import planner
 from bard_lab.detect import detect_openings
 from bard_lab.grading import NotDoneYet, check
-from bard_lab.grading.check import HIDDEN_NOTE, check_report
+from bard_lab.grading.visible import HIDDEN_NOTE, check_report
 from bard_lab.topomap import ring_distance
 
 REFERENCES = {"plan_next": planner.plan_next, "plan_route": planner.plan_route,

@@ -141,3 +141,32 @@ def test_the_kits_reference_solutions_raise_in_the_worker(box):
     assert out == ["ReferenceSolutionBlocked"] * 3
     r = call(box, "kit_parts")
     assert r.status == "ok" and r.value["v"] == 1  # the rest of the kit still works
+
+
+BURST = """
+import os, time
+
+def burst(n):
+    started = 0
+    for _ in range(n):
+        try:
+            if os.fork() == 0:
+                while True:
+                    time.sleep(0.05)
+        except OSError:
+            break
+        started += 1
+    return started
+"""
+
+
+@pytest.mark.skipif(not is_root(), reason="per-worker users need root")
+def test_parallel_workers_have_their_own_users_so_a_fork_burst_starves_no_one():
+    with Sandbox(BURST, "a.py") as a, Sandbox(BURST, "b.py") as b:
+        assert a.slot.uid != b.slot.uid
+        hog = a.call("burst", ("n",), (500,))
+        assert hog.status == "ok" and hog.value["v"] < 40  # stopped by the process limit
+        other = b.call("burst", ("n",), (5,))
+        assert other.status == "ok" and other.value["v"] == 5
+        uids = (a.slot.uid, b.slot.uid)
+    assert not [p for p in _proc_entries() if p[3] in uids]

@@ -35,6 +35,13 @@ def no_worker_left():
     return True
 
 
+@pytest.fixture(autouse=True)
+def nothing_left_running():
+    """After every grading, no process of a worker's uid may still be running."""
+    yield
+    assert no_worker_left()
+
+
 def test_the_kits_reference_solutions_score_full_marks(tmp_path):
     path = tmp_path / "reference_solutions.py"
     path.write_text(reference_source())

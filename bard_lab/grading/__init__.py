@@ -19,7 +19,8 @@ from .errors import GraderError, NotDoneYet
 EXERCISE_NAMES = ("plan_next", "plan_route", "ring_distance", "detect_openings")
 
 _LAZY = {
-    "check": "bard_lab.grading.check",
+    "check": "bard_lab.grading.visible",
+    "check_report": "bard_lab.grading.visible",
     "grade_submission": "bard_lab.grading.runner",
     "grade_many": "bard_lab.grading.batch",
     "hidden_bank": "bard_lab.grading.cases",
