@@ -17,9 +17,9 @@ from bard_lab.grading.cases import (
 from bard_lab.grading.exercises import (
     EXERCISES,
     detect_no_rearm,
+    exercise,
     explain_plan_next,
     explain_route,
-    exercise,
     steps,
 )
 from bard_lab.grading.synthetic import synthetic_trace
