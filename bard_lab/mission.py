@@ -247,10 +247,14 @@ class Mission:
 
     def check_truth(self, node: Node, sighting: Sighting) -> None:
         """In the simulator, the place counted must be the one the ground truth showed
-        beside the robot while it crossed the opening (or turned the corner)."""
+        beside the robot while it crossed the opening (or turned the corner). An outside
+        corner may also show only open floor ("none"): the simulator names the corner only
+        within IR range of its point, but any other place's name is a miscount."""
         where = f"after {self.map.me} going {self.heading}"
         label = f"{'door' if node.kind == 'office' else 'corner'}:{node.name}"
-        if sighting.truth and label not in sighting.truth:
+        places = {t for t in sighting.truth if ":" in t}
+        corner_ok = node.kind == "corner" and not places and "none" in sighting.truth
+        if sighting.truth and label not in sighting.truth and not corner_ok:
             raise MissionError(
                 f"counted {node} {where}, but the simulator shows {sorted(sighting.truth)} "
                 "beside the robot there",
@@ -292,7 +296,7 @@ class Mission:
         """Follow the block to ``office`` counting every place on the way; stop in its door."""
         side = SIDE[self.heading]
         for node in self.map.path(office, self.heading):
-            sighting = self.drive("find_place", side, node.kind)
+            sighting = self.drive("find_place", side, node)
             self.check_kind(node, sighting)
             if node.kind == "corner":
                 seen = self.drive("turn_corner", side, sighting)
@@ -468,6 +472,11 @@ class DriveParams:
     corner_advance_mm: float = 45.0  # at an outside corner: from the confirmation to the turn
     seek_angle_deg: float = 4.0      # looking for the wall: aim this much towards it
     cross_angle_deg: float = 10.0    # crossing an opening: the same, to meet a door's far side
+    clear_deg: float = 15.0          # a wall ahead at a door's far side: turn this much away
+    inside_stop_counts: int = 750    # at an inside corner, creep up until the front reads this
+    creep_mm: float = 30.0           # ... or at most this far
+    enter_mm: float = 100.0          # from the corridor into an office (stops at a wall)
+    office_wall_counts: int = 600
     seek_mm: float = 150.0           # furthest to drive looking for a wall
     lost_mm: float = 200.0           # following with no wall in view this far: lost
 
@@ -484,21 +493,19 @@ class BehaviourDriver:
     """
 
     def __init__(self, robot: Any, world: Any = None, params: DriveParams | None = None) -> None:
-        from . import behaviors, khepera
+        from . import khepera
         from .detect import OpeningDetector
 
-        self.robot, self.b, self.p = robot, behaviors, params or DriveParams()
+        self.robot, self.p = robot, params or DriveParams()
         self.k, self.detector_class = khepera, OpeningDetector
-        self.moves = behaviors.WallFollowParams(move_speed_units=self.p.speed_units,
-                                                door_centre_mm=0.0)
         self.labels: list[str] = []
         self.trajectory_mm: list[tuple[float, float, float]] = []
         self.truth = getattr(robot, "truth", None)
         self.last: Sighting | None = None
-        self.visit: Any = None
-        self.at_inside_corner = False  # a door ran into a wall ahead: the corner is here
         self.wall_deg = 0.0  # the odometry heading of the wall being followed
         self.confirmed_mm = 0.0  # from the detection to the confirmation of the last opening
+        self.inside_at_wall_end = False  # stopped at an inside corner where the side wall ends
+        self.entered_mm = 0.0  # how far the robot drove into the office it is in
         self.after_inside_turn = False  # just turned an inside corner: a door may start here
 
     # ---- sensing and bookkeeping -------------------------------------------------------------
@@ -541,9 +548,11 @@ class BehaviourDriver:
     def _aim_deg(self, side: str, reading: int, diagonal: int) -> float:
         """Where to point: along the wall, turned away from it in proportion to how much
         the side reading is above the target (towards it when below), within
-        ``max_angle_deg``; fully away when the 45-degree sensor shows the nose closing in."""
+        ``max_angle_deg``; fully away when the 45-degree sensor shows the nose closing in
+        (with the side reading near the target too: a door's jamb alone lights the 45)."""
         p = self.p
-        away = p.max_angle_deg if diagonal > p.near_counts else max(
+        closing_in = diagonal > p.near_counts and reading > p.target_counts * 3 // 4
+        away = p.max_angle_deg if closing_in else max(
             -p.max_angle_deg, min(p.max_angle_deg, p.deg_per_count * (reading - p.target_counts)))
         return self.wall_deg + (away if side == "right" else -away)
 
@@ -614,15 +623,15 @@ class BehaviourDriver:
         self.wall_deg = self._heading_deg()
         self._record()
 
-    def find_place(self, side: str, kind: str, deadline_s: float) -> Sighting:
-        """Follow the wall to the next place (the map says a ``kind`` comes next) and judge it:
+    def find_place(self, side: str, node: Node, deadline_s: float) -> Sighting:
+        """Follow the wall to the next place (the map says ``node`` comes next) and judge it:
         an opening whose wall comes back within a door's length is a door; a longer one, or
         one that runs into a wall ahead before a door's length, is a corner; a wall ahead
-        while following is an inside corner."""
-        p = self.p
-        if self.at_inside_corner:
-            self.at_inside_corner = False
-            return Sighting("corner", 0.0, frozenset(self.labels[-10:]))
+        while following is an inside corner. Where the map has an inside corner, the end of
+        the side wall is taken as the corner too (a door may follow it at once, so the wall
+        ahead can be too short for the front sensors)."""
+        p, kind = self.p, node.kind
+        inside = kind == "corner" and node.inside
         if self.after_inside_turn:
             self.after_inside_turn = False
             reading, _, _ = self._read(side)
@@ -637,6 +646,10 @@ class BehaviourDriver:
         while True:
             self.labels = []
             if why == "ahead" or self._follow(side, deadline_s, resume) == "ahead":
+                return Sighting("corner", 0.0, frozenset(self.labels[-10:]))
+            if inside:  # the side wall ended where the map has an inside corner
+                self.robot.stop()
+                self.inside_at_wall_end = True
                 return Sighting("corner", 0.0, frozenset(self.labels[-10:]))
             sighting = self._measure(side, kind, deadline_s)
             if sighting is not None:
@@ -656,14 +669,17 @@ class BehaviourDriver:
         self.confirmed_mm = gap_mm
         if why == "low":
             why, more_mm = self._straight(side, deadline_s, p.door_max_mm - gap_mm,
-                                          "crossing an opening", towards_deg=p.cross_angle_deg)
+                                          "crossing an opening",
+                                          towards_deg=p.cross_angle_deg if kind == "office" else 0)
             gap_mm += more_mm
         labels = frozenset(self.labels)
         if why == "wall":
             self.last = Sighting("office", gap_mm, labels)
         elif why == "ahead" and kind == "office" and gap_mm >= p.door_min_mm:
-            self.last = Sighting("office", gap_mm, labels)  # a door that ends at an inside corner
-            self.at_inside_corner = True
+            # a door's far side (its jamb, or an inside corner just after it) ahead: turn a
+            # little away from it, to follow on
+            self.last = Sighting("office", gap_mm, labels)
+            self._turn_to(self._heading_deg() + (p.clear_deg if side == "right" else -p.clear_deg))
         else:
             self.last = Sighting("corner", gap_mm, labels)
         return self.last
@@ -673,22 +689,44 @@ class BehaviourDriver:
         ended), away from it at an inside one (a wall ahead). Returns what the ground truth
         showed beside the robot meanwhile (simulator only)."""
         self.labels = []
-        towards = self.robot.turn_right if side == "right" else self.robot.turn_left
-        away = self.robot.turn_left if side == "right" else self.robot.turn_right
-        speed = self.p.speed_units
         clockwise = -1.0 if side == "right" else 1.0  # turning towards the wall side
         if sighting.gap_mm == 0.0:
-            away(90, speed)
+            if not self.inside_at_wall_end:
+                self._creep(side, deadline_s)
+            self.inside_at_wall_end = False
             self.wall_deg -= 90.0 * clockwise
             self.after_inside_turn = True
+            seen = set(self.labels)
+            self._turn_to(self.wall_deg)
+            self._record()
+            return seen
         else:
             back_mm = sighting.gap_mm - self.confirmed_mm  # driven since the confirmation
-            self.robot.move_forward(self.p.corner_advance_mm - back_mm, speed)
+            self.robot.move_forward(self.p.corner_advance_mm - back_mm, self.p.speed_units)
             self._record(side)
-            towards(90, speed)
             self.wall_deg += 90.0 * clockwise
+        self._turn_to(self.wall_deg)
         self._record(side)
         return set(self.labels)
+
+    def _turn_to(self, heading_deg: float) -> None:
+        """Spin on the spot to the odometry heading ``heading_deg`` (the shorter way)."""
+        turn = (heading_deg - self._heading_deg() + 180.0) % 360.0 - 180.0
+        if turn > 0:
+            self.robot.turn_left(turn, self.p.speed_units)
+        elif turn < 0:
+            self.robot.turn_right(-turn, self.p.speed_units)
+
+    def _creep(self, side: str, deadline_s: float) -> None:
+        """Up to the wall ahead, until a front sensor reads ``inside_stop_counts``."""
+        p = self.p
+        start_mm = self._odometer_mm()
+        self.robot.set_speed(p.speed_units // 2, p.speed_units // 2)
+        while self._read(side)[2] < p.inside_stop_counts:
+            self._check_time(deadline_s, "creeping up to an inside corner")
+            if self._odometer_mm() - start_mm >= p.creep_mm:
+                break
+        self.robot.stop()
 
     def stop_at_door(self, side: str, deadline_s: float) -> None:
         """Drive back from the far end of the door just measured to its middle: the edges
@@ -698,19 +736,31 @@ class BehaviourDriver:
             ahead_mm = self.k.SENSOR_POSES[self.k.RIGHT_SIDE].x_mm
             self.robot.move_forward(-(last.gap_mm / 2 - ahead_mm), self.p.speed_units)
         self.last = None
-        self.at_inside_corner = False  # the entry goes in from the middle of the door
         self._record()
 
     def enter_office(self, side: str, deadline_s: float) -> None:
-        self.visit = self.b.enter_office(self.robot, side, params=self.moves)
-        self._record()
+        """Turn square to the door and drive in, stopping short of a wall ahead."""
+        p = self.p
+        self._turn_to(self.wall_deg + (-90.0 if side == "right" else 90.0))
+        start_mm = self._odometer_mm()
+        self.robot.set_speed(p.speed_units, p.speed_units)
+        while self._odometer_mm() - start_mm < p.enter_mm:
+            self._check_time(deadline_s, "entering an office")
+            prox = self.robot.proximity()
+            self._record()
+            if max(prox[2], prox[3]) >= p.office_wall_counts:
+                break
+        self.robot.stop()
+        self.entered_mm = self._odometer_mm() - start_mm
 
     def exit_office(self, side: str, deadline_s: float) -> None:
-        self.b.exit_office(self.robot, self.visit, "same", params=self.moves)
+        """Back out the way the robot came in and face along the corridor again."""
+        self.robot.move_forward(-self.entered_mm, self.p.speed_units)
+        self._turn_to(self.wall_deg)
         self._record()
 
     def turn_round(self, side: str, deadline_s: float) -> None:
         """Turn 180 degrees in the corridor; the block is then on ``side``."""
-        self.b.turn_around(self.robot, "left" if side == "right" else "right", params=self.moves)
         self.wall_deg += 180.0
+        self._turn_to(self.wall_deg)
         self._record()

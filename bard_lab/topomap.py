@@ -45,11 +45,13 @@ def ring_distance(here: int, dest: int, ring: Sequence[int]) -> tuple[int, int]:
 @dataclass(eq=False)
 class Node:
     """One place on the ring: ``name`` ("101", "A"), ``kind`` ("office" | "corner"),
-    ``office`` number (int, offices only) and links to the neighbours each way."""
+    ``office`` number (int, offices only), ``inside`` (a concave corner, met as a wall ahead)
+    and links to the neighbours each way."""
 
     name: str
     kind: str
     office: int | None = None
+    inside: bool = False
     cw: Node | None = field(default=None, repr=False)
     ccw: Node | None = field(default=None, repr=False)
 
@@ -70,7 +72,7 @@ def _check_heading(heading: str) -> None:
 def _make_node(place: Any) -> Node:
     """A Node from a World Place, a (name, kind) pair, an office number or a name string."""
     if isinstance(place, Node):
-        return Node(place.name, place.kind, place.office)
+        return Node(place.name, place.kind, place.office, place.inside)
     if hasattr(place, "kind") and hasattr(place, "name"):
         name, kind, office = str(place.name), place.kind, getattr(place, "office", None)
     elif isinstance(place, tuple) and len(place) == 2:
@@ -87,7 +89,8 @@ def _make_node(place: Any) -> Node:
         if not name.isdigit():
             raise ValueError(f"office {name!r} needs a number as its name")
         office = int(name)
-    return Node(name, kind, int(office) if kind == "office" else None)
+    inside = bool(getattr(place, "inside", False)) and kind == "corner"
+    return Node(name, kind, int(office) if kind == "office" else None, inside)
 
 
 class Topomap:
@@ -119,8 +122,14 @@ class Topomap:
 
     @classmethod
     def from_world(cls, world: Any, me: str | int | None = None) -> Topomap:
-        """The map of a ``bard_lab.sim.World`` (its ``places`` are in clockwise order)."""
-        return cls(world.places, me=me)
+        """The map of a ``bard_lab.sim.World`` (its ``places`` are in clockwise order);
+        corners the world calls "inside" (``world.corner_kind``) are marked ``inside``."""
+        topomap = cls(world.places, me=me)
+        kind_of = getattr(world, "corner_kind", None)
+        for node in topomap.nodes:
+            if node.kind == "corner" and kind_of is not None:
+                node.inside = kind_of(node.name) == "inside"
+        return topomap
 
     @property
     def ring(self) -> list[int]:

@@ -84,7 +84,7 @@ class FakeDriver:
     def start(self, side, deadline_s):
         self._op("start", side, deadline_s)
 
-    def find_place(self, side, kind, deadline_s):
+    def find_place(self, side, node, deadline_s):
         self._op("find_place", side, deadline_s)
         self.at = (self.at + self.dir) % len(self.names)
         name = self.names[self.at]
@@ -308,3 +308,26 @@ def test_needs_a_map_and_a_planner():
 def test_make_bag():
     assert make_bag([102, 104, 104], R4) == Counter({104: 2, 102: 1})
     assert make_bag({102: 1, 103: 0}, R4) == Counter({102: 1})
+
+
+def test_outside_corner_seen_as_open_floor_counts_but_another_place_does_not():
+    class OpenFloor(FakeDriver):
+        def find_place(self, side, node, deadline_s):
+            sighting = super().find_place(side, node, deadline_s)
+            if sighting.kind == "corner":
+                return Sighting("corner", 200.0, frozenset({"none", "wall"}))
+            return sighting
+
+    world = FakeWorld(BARD)
+    robot = FakeRobot(world)
+    log = deliver(robot, [103], 101, "cw", driver=OpenFloor(robot, BARD, 101, "cw"))
+    assert log.places == ["A", "102", "B", "103"]
+
+    class WrongPlace(FakeDriver):
+        def find_place(self, side, node, deadline_s):
+            sighting = super().find_place(side, node, deadline_s)
+            return Sighting(sighting.kind, sighting.gap_mm, frozenset({"none", "door:104"}))
+
+    robot = FakeRobot(world)
+    with pytest.raises(MissionError, match="counted corner A"):
+        deliver(robot, [103], 101, "cw", driver=WrongPlace(robot, BARD, 101, "cw"))

@@ -109,6 +109,9 @@ def test_built_from_real_world():
     m = Topomap.from_world(world)
     assert m.names == BARD
     assert m.ring == world.offices
+    assert not any(n.inside for n in m.nodes)
+    lshape = Topomap.from_world(world_module.World.load("lshape"))
+    assert [n.name for n in lshape.nodes if n.inside] == ["B"]
 
 
 @pytest.mark.parametrize(
