@@ -17,7 +17,10 @@ from __future__ import annotations
 import inspect
 import json
 import math
+import subprocess
 from pathlib import Path
+
+import pytest
 
 FIXTURES = Path(__file__).parent / "fixtures" / "submissions"
 VISIBILITY = {"hidden", "after_due_date", "after_published", "visible"}
@@ -98,3 +101,17 @@ def find_test(results: dict, exercise: str, title_part: str) -> dict:
             if t["name"].startswith(exercise + ":") and title_part in t["name"]]
     assert len(hits) == 1, [t["name"] for t in results["tests"]]
     return hits[0]
+
+
+@pytest.fixture(scope="session")
+def worker_env():
+    """As root, the worker needs /opt/bard-lab-worker (.ci/run builds it): build it if missing."""
+    from bard_lab.grading.errors import GraderError
+    from bard_lab.grading.sandbox import worker_python
+
+    try:
+        return worker_python()
+    except GraderError:
+        script = Path(__file__).resolve().parent.parent / ".ci" / "worker-env.sh"
+        subprocess.run(["bash", str(script)], check=True, capture_output=True, timeout=600)
+        return worker_python()

@@ -11,11 +11,14 @@ import sys
 import zipfile
 
 import pytest
-from grading_support import FIXTURES, assert_gradescope
+from grading_support import FIXTURES, assert_gradescope, worker_env  # noqa: F401
 
 from bard_lab.cli import main
 from bard_lab.grading.bundle import unpack_bundle
 from bard_lab.grading.sandbox import worker_python
+
+pytestmark = pytest.mark.usefixtures("worker_env")
+
 
 
 def notebook_from(py_source: str) -> str:

@@ -6,6 +6,7 @@ import os
 import socket
 
 import pytest
+from grading_support import worker_env  # noqa: F401  (a fixture)
 
 from bard_lab.grading.sandbox import Limits, Sandbox, _proc_entries, is_root
 
@@ -61,6 +62,9 @@ def kit_parts():
     from bard_lab.planner import route_cost
     return route_cost([(102, "cw")], 101, "cw", [101, 102, 103])
 '''
+
+pytestmark = pytest.mark.usefixtures("worker_env")
+
 
 
 @pytest.fixture()

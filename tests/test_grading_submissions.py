@@ -14,6 +14,7 @@ from grading_support import (
     find_test,
     reference_source,
     scores_by_exercise,
+    worker_env,  # noqa: F401  (a fixture)
 )
 
 import bard_lab.grading as grading_pkg
@@ -21,6 +22,9 @@ from bard_lab.grading.runner import grade_submission
 from bard_lab.grading.sandbox import Limits, _proc_entries, is_root
 
 FULL = {"plan_next": 40.0, "plan_route": 20.0, "ring_distance": 20.0, "detect_openings": 20.0}
+
+pytestmark = pytest.mark.usefixtures("worker_env")
+
 
 
 def grade(path, **kw):
