@@ -148,6 +148,8 @@ class Profile:
     #: bare error lines (no letter) that some emulators answer; recognised when parsing
     bare_errors: tuple[str, ...] = ()
     max_line_chars: int = MAX_LINE_CHARS
+    #: which command does each job of the robot API (KRobot looks its letters up here)
+    roles: Mapping[str, str] = field(default_factory=lambda: dict(KHEPERA_ROLES))
 
     # ---- host side: encode a command, parse its reply ----------------------------------
     def command(self, letter: str) -> Command:
@@ -363,6 +365,12 @@ class Profile:
             return False
         return spec.retry_safe
 
+
+#: The robot API's jobs and the Khepera command for each.
+KHEPERA_ROLES = {
+    "identify": "B", "set_speed": "D", "proximity": "N", "ambient": "O", "wheel_counts": "H",
+    "set_wheel_counts": "G", "wheel_speeds": "E", "led": "L",
+}
 
 _K = khepera
 _SPEEDS = ("left", "right")

@@ -198,6 +198,7 @@ class KRobot(Robot):
         self._dirty = False
         self._lost: str | None = None
         self._cmd_cache: dict[str, bytes] = {}
+        self._roles = profile.roles
         texts = profile.error_texts
         self._busy_line = profile.error_reply("busy") if "busy" in texts else None
         self._t0 = _time.monotonic()
@@ -244,7 +245,7 @@ class KRobot(Robot):
                     f"one at a time); close that one first")
         try:
             junk = self._drain()
-            bios, proto = self._transact("B")
+            bios, proto = self._transact(self._roles["identify"])
         except LinkLost as exc:
             if busy and busy in exc.received:
                 raise PortBusy(busy_msg, exc.sent, exc.received) from exc
@@ -254,7 +255,7 @@ class KRobot(Robot):
             got = exc.received
             if got == busy:
                 raise PortBusy(busy_msg, exc.sent, got) from exc
-            if got.rstrip(b"\r\n") == b"B":
+            if got and got.rstrip(b"\r\n") == exc.sent.rstrip(b"\r\n"):
                 why = ("the port echoes what it is sent (a loopback such as loop://, or a "
                        "terminal with echo on), so no robot is there")
             elif not got:
@@ -402,42 +403,42 @@ class KRobot(Robot):
 
     # ---- the Robot primitives ----------------------------------------------------------------
     def _set_speed(self, left: int, right: int) -> None:
-        self._transact("D", left, right)
+        self._transact(self._roles["set_speed"], left, right)
 
     def proximity(self) -> list[int]:
         """The 8 IR proximity readings, 0..1023, K-Team order (0 = left 90 ... 7 = back-left)."""
         self._check_open()
-        return list(self._transact("N"))
+        return list(self._transact(self._roles["proximity"]))
 
     def ambient(self) -> list[int]:
         """The 8 ambient-light readings, 0..1023 (about 500 in the dark, low = bright)."""
         self._check_open()
-        return list(self._transact("O"))
+        return list(self._transact(self._roles["ambient"]))
 
     def wheel_counts(self) -> tuple[int, int]:
         """Encoder counters (left, right), in pulses of 0.08 mm (``H``)."""
         self._check_open()
-        left, right = self._transact("H")
+        left, right = self._transact(self._roles["wheel_counts"])
         return left, right
 
     def reset_wheel_counts(self) -> None:
         """Set both encoder counters to 0 (``G,0,0``)."""
         self._check_open()
-        self._transact("G", 0, 0)
+        self._transact(self._roles["set_wheel_counts"], 0, 0)
 
     def wheel_speeds(self) -> tuple[int, int]:
         """Measured wheel speeds (left, right), in speed units (``E``)."""
         self._check_open()
-        left, right = self._transact("E")
+        left, right = self._transact(self._roles["wheel_speeds"])
         return left, right
 
     def _led(self, index: int, on: bool) -> None:
-        self._transact("L", index, 1 if on else 0)
+        self._transact(self._roles["led"], index, 1 if on else 0)
 
     def version(self) -> tuple[str, str]:
         """(bios, protocol) as the robot reports them (``B``), e.g. ``("5.02", "5.01")``."""
         self._check_open()
-        bios, proto = self._transact("B")
+        bios, proto = self._transact(self._roles["identify"])
         return bios, proto
 
     def sleep(self, seconds: float) -> None:

@@ -257,6 +257,26 @@ def test_the_rest_of_the_command_set(fake):
     robot.close()
 
 
+def test_krobot_follows_its_profile(fake, link):
+    """A profile that ends commands in CR, and sends the LEDs' job to a made-up letter."""
+    import dataclasses
+
+    from bard_lab.protocol import KHEPERA, Command, Field
+
+    commands = dict(KHEPERA.commands)
+    commands["Q"] = Command("Q", "led, other robot", (Field("led", 0, 1), Field("on", 0, 1)))
+    profile = dataclasses.replace(KHEPERA, terminator=b"\r",
+                                  roles={**KHEPERA.roles, "led": "Q"}, commands=commands)
+    seen: list[bytes] = []
+    link.up_faults.extend([lambda d: seen.append(d) or d] * 3)
+    robot = _robot(link.url(), profile=profile)
+    assert robot.proximity() == list(fake.last_values)
+    with pytest.raises(RejectedCommand):  # the double knows no Q
+        robot.led(0, True)
+    assert seen == [b"B\r", b"N\r", b"Q,0,1\r"]
+    robot.close()
+
+
 def test_bad_arguments_are_refused_before_sending(fake):
     robot = _robot(fake.url())
     n = len(fake.received)
