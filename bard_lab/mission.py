@@ -475,6 +475,7 @@ class DriveParams:
     clear_deg: float = 15.0          # a wall ahead at a door's far side: turn this much away
     inside_stop_counts: int = 750    # at an inside corner, creep up until the front reads this
     creep_mm: float = 30.0           # ... or at most this far
+    inside_back_mm: float = 40.0     # an inside corner found where the side wall ends: back up
     enter_mm: float = 100.0          # from the corridor into an office (stops at a wall)
     office_wall_counts: int = 600
     seek_mm: float = 150.0           # furthest to drive looking for a wall
@@ -647,10 +648,14 @@ class BehaviourDriver:
             self.labels = []
             if why == "ahead" or self._follow(side, deadline_s, resume) == "ahead":
                 return Sighting("corner", 0.0, frozenset(self.labels[-10:]))
-            if inside:  # the side wall ended where the map has an inside corner
-                self.robot.stop()
-                self.inside_at_wall_end = True
-                return Sighting("corner", 0.0, frozenset(self.labels[-10:]))
+            if inside:  # the side wall may have ended where the map has an inside corner
+                why, self.confirmed_mm = self._straight(
+                    side, deadline_s, p.noise_gap_mm, "checking an opening", until_low=True)
+                if why != "far":
+                    self.inside_at_wall_end = why == "low"
+                    return Sighting("corner", 0.0, frozenset(self.labels[-10:]))
+                resume, why = True, ""
+                continue
             sighting = self._measure(side, kind, deadline_s)
             if sighting is not None:
                 return sighting
@@ -691,7 +696,10 @@ class BehaviourDriver:
         self.labels = []
         clockwise = -1.0 if side == "right" else 1.0  # turning towards the wall side
         if sighting.gap_mm == 0.0:
-            if not self.inside_at_wall_end:
+            if self.inside_at_wall_end:  # back up level with the corridor beyond the corner
+                back_mm = self.p.inside_back_mm + self.confirmed_mm
+                self.robot.move_forward(-back_mm, self.p.speed_units)
+            else:
                 self._creep(side, deadline_s)
             self.inside_at_wall_end = False
             self.wall_deg -= 90.0 * clockwise
