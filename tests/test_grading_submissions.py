@@ -252,3 +252,23 @@ def test_an_internal_error_becomes_a_visible_grader_error(monkeypatch):
     r = grade(FIXTURES / "correct.py")
     assert r["score"] == 0 and r["tests"][0]["name"] == "grader error"
     assert "bank generator exploded" in r["tests"][0]["output"]
+
+
+def test_a_stub_that_is_not_done_yet_is_reported_as_such(tmp_path):
+    path = tmp_path / "stubs.py"
+    path.write_text("from bard_lab.grading import NotDoneYet\n\n\n"
+                    "def plan_next(here, heading, mail, ring):\n"
+                    "    raise NotDoneYet('plan_next')\n")
+    r = grade(path, exercises=("plan_next",))
+    assert r["score"] == 0
+    assert all("plan_next is not done yet" in t["output"] for t in r["tests"])
+
+
+def test_a_slow_submission_stops_at_the_exercise_time_budget(tmp_path):
+    path = tmp_path / "slow.py"
+    path.write_text("import time\n\n\ndef ring_distance(here, dest, ring):\n"
+                    "    time.sleep(0.05)\n    return 0, 0\n")
+    r = grade(path, exercises=("ring_distance",), limits=Limits(exercise_s=0.5))
+    assert r["execution_time"] < 5
+    outputs = "\n".join(t["output"] for t in r["tests"])
+    assert "took more than their total time budget" in outputs

@@ -23,8 +23,6 @@ from .cases import Case, Raises
 from .exercises import detector_states, exercise, explain_plan_next, explain_route
 from .sandbox import CallResult
 
-NOT_DONE = ("NotDoneYet", "NotImplementedError")
-
 
 @dataclass(frozen=True)
 class Verdict:
@@ -248,7 +246,9 @@ def judge(case: Case, outcome: CallResult) -> Verdict:
     if outcome.status == "raised":
         exc = outcome.exc or {}
         mro = exc.get("mro") or []
-        if any(n in mro for n in NOT_DONE) and not isinstance(case.expected, Raises):
+        stub = "NotDoneYet" in mro or (
+            "NotImplementedError" in mro and not isinstance(case.expected, Raises))
+        if stub:
             return Verdict("not_done", f"{name} is not done yet (it raises {exc.get('type')})")
     mutated = ", ".join(outcome.mutated)
     mutation = (f"your function changed its argument(s) {mutated}: it must leave its inputs "
