@@ -34,16 +34,21 @@ from .detect import OpeningDetector
 from .robot import Robot
 
 __all__ = [
+    "BlockRun",
     "CornerResult",
+    "CrossResult",
     "FindWallResult",
     "FollowResult",
     "FollowSample",
     "OfficeVisit",
+    "PlaceEvent",
     "WallFollowParams",
     "WallFollower",
+    "cross_opening",
     "enter_office",
     "exit_office",
     "find_wall",
+    "follow_block",
     "follow_wall",
     "opposite",
     "side_sensors",
@@ -70,7 +75,12 @@ class WallFollowParams:
     - ``diag_too_close_counts``: the same for the 45 degree sensor on the wall side (the nose
       is closing in on the wall) -> turn away.
     - ``too_far_counts``: side reading below it -> the robot is drifting off -> turn back
-      towards the wall. Between the two limits it drives straight.
+      towards the wall. Between the two limits it drives straight, except:
+    - ``drift_counts``: when the side reading has fallen by more than this since the last step
+      (but not by more than the opening threshold), the robot is drifting off: turn back
+      towards the wall (the paper's rule). None: use the band only.
+    - ``max_turn_steps``: a turn lasts at most this many steps in a row, then one straight step
+      lets the reading show its effect (the paper's "slightly"; 0: no limit).
     - ``opening_threshold_counts``: a fall of the side reading from one step to the next larger
       than this is an opening (door or corner), see :mod:`bard_lab.detect`.
     - ``rearm_counts``: the side wall is back (and the detector re-armed) when the side
@@ -106,21 +116,39 @@ class WallFollowParams:
     """
 
     # wall following
-    cruise_speed_units: int = 5
-    turn_delta_units: int = 2
-    too_close_counts: int = 700
+    cruise_speed_units: int = 10
+    turn_delta_units: int = 3
+    rule: str = "paper"
+    set_point_counts: float = 450.0
+    kp_units_per_count: float = 0.004
+    kd_units_per_count: float = 0.015
+    ki_units_per_count: float = 0.0005
+    integral_max_units: float = 1.5
+    drift_steps: int = 3
     diag_too_close_counts: int = 900
+    nose_turn_units: float = 2.0
+    saturated_counts: int = 1000
+    saturated_turn_units: float = 1.0
+    too_close_counts: int = 650
     too_far_counts: int = 300
-    opening_threshold_counts: float = 150.0
+    drift_counts: float | None = 150.0
+    max_turn_steps: int = 3
+    seek_turn_units: int = 1
+    hold_steps: int = 10
+    lost_counts: int = 60
+    opening_threshold_counts: float = 200.0
     rearm_counts: float | None = None
     wall_ahead_counts: int = 500
-    period_s: float = 0.0
+    period_s: float = 0.15
+    reads_per_step: int = 2
     # corners, doors, offices
     move_speed_units: int = 8
-    corner_advance_mm: float = 50.0
+    corner_advance_mm: float = 62.0
     corner_turn_deg: float = 90.0
     reacquire_max_mm: float = 150.0
-    door_max_gap_mm: float = 120.0
+    door_max_gap_mm: float = 100.0
+    door_min_gap_mm: float = 30.0
+    corner_ahead_counts: int = 150
     door_centre_mm: float = 40.0
     enter_max_mm: float = 150.0
     office_wall_counts: int = 600
@@ -206,30 +234,57 @@ def _check_readings(readings: Sequence[object]) -> list[int]:
 
 # ---- wall following -----------------------------------------------------------------------
 class WallFollower:
-    """The wall follower as a controller: ``step(readings) -> (left, right)`` speeds.
+    """The wall follower as a controller: ``step(readings, wheel_counts) -> (left, right)``.
 
-    Feed it the 8 proximity readings of each control step and send the speeds it returns; it
-    runs the opening detector on the side sensor as it goes. Its state after each step:
+    Feed it the 8 proximity readings of each control step (and, best, the encoder counts read
+    at the same step) and send the speeds it returns; it runs the opening detector on the side
+    sensor as it goes.
 
-    - ``state``: ``"seeking"`` (no wall in view yet: drive straight until the side reading
-      reaches the re-arm level), ``"following"`` (steering on the side reading), or
-      ``"opening"`` (an opening was detected: hold the course until the wall is back);
+    The rule, ``rule="paper"`` (McClarigan & Harlan's, made exact): a *turn* is a wheel-speed
+    difference, positive away from the wall, of
+
+    - ``+paper_turn_units`` while the side reading is above ``too_close_counts`` (or the 45
+      degree sensor above ``diag_too_close_counts``): turn away slightly;
+    - ``-paper_turn_units`` while it is below ``too_far_counts``;
+    - plus ``kd_units_per_count`` times the change of the side reading since the last step:
+      when it falls slowly, the robot is drifting off and turns back towards the wall (and
+      when it rises, away). A fall larger than the opening threshold is an opening instead.
+
+    rounded and limited to ``turn_delta_units``. ``rule="bang_bang"`` is the literal form:
+    a fixed ``turn_delta_units`` turn away above ``too_close_counts``, towards below
+    ``too_far_counts`` or after a fall of more than ``drift_counts`` over ``drift_steps``
+    steps, kept until the reading crosses the middle of the band, for at most
+    ``max_turn_steps`` steps in a row.
+
+    With ``wheel_counts`` the follower also keeps an encoder heading: the wall's direction is
+    a running mean of it while following (``heading_filter``); a turn stops once the robot
+    points more than ``max_heading_dev_deg`` off that direction (no runaway while the sensor
+    is saturated), and across an opening it steers back to the wall's direction instead of
+    just driving straight. ``heading_error_deg`` (positive: pointing away from the wall) lets
+    :func:`turn_corner` correct its turn.
+
+    State after each step:
+
+    - ``state``: ``"seeking"`` (no wall in view yet: drive on, bending gently towards the wall
+      side by ``seek_turn_units``, until the side reading reaches the re-arm level),
+      ``"following"``, or ``"opening"`` (an opening was detected: hold the course until the
+      wall is back);
     - ``opening``: True on the step an opening starts (the detector fired);
     - ``wall_back``: True on the step the side wall came back into view after an opening
       or seeking;
     - ``wall_ahead``: a front sensor reads at least ``wall_ahead_counts``;
-    - ``action``: ``"straight"``, ``"away"`` or ``"towards"`` (the steering just chosen);
+    - ``action``: ``"straight"``, ``"away"`` or ``"towards"``;
     - ``detector``: the :class:`~bard_lab.detect.OpeningDetector` (its ``detections`` are step
       indices).
 
     Example:
         >>> f = WallFollower("right")
-        >>> f.step([0, 0, 0, 0, 0, 500, 0, 0])     # wall at the set-point: straight on
-        (5, 5)
-        >>> f.step([0, 0, 0, 0, 0, 800, 0, 0])     # too close: turn away (left) slightly
-        (3, 7)
+        >>> f.step([0, 0, 0, 0, 0, 450, 0, 0])     # wall in the band: straight on
+        (10, 10)
+        >>> f.step([0, 0, 0, 0, 0, 800, 0, 0])     # too close (and closing): turn away
+        (9, 12)
         >>> f.step([0, 0, 0, 0, 0, 40, 0, 0]), f.opening, f.state   # a door
-        ((5, 5), True, 'opening')
+        ((10, 10), True, 'opening')
     """
 
     def __init__(self, side: str, params: WallFollowParams | None = None) -> None:
@@ -248,14 +303,12 @@ class WallFollower:
         self.wall_ahead = False
         self.action = "straight"
         self.steps = 0
-
-    def _speeds(self, action: str) -> tuple[int, int]:
-        c, d = self.params.cruise_speed_units, self.params.turn_delta_units
-        if action == "straight":
-            return (c, c)
-        # turning towards the right means the left wheel runs faster
-        towards_right = (action == "towards") == (self.side == "right")
-        return (c + d, c - d) if towards_right else (c - d, c + d)
+        self._history: list[float] = []
+        self._turns: list[int] = []
+        self._carry = 0.0
+        self._carry_turn = 0.0
+        self._integral = 0.0
+        self._turn_run = 0
 
     def step(self, readings: Sequence[int]) -> tuple[int, int]:
         """One control step: the 8 proximity readings in, the (left, right) speeds out."""
@@ -271,15 +324,105 @@ class WallFollower:
             self.state = "following"
             self.wall_back = True
         self.wall_ahead = max(values[2], values[3]) >= p.wall_ahead_counts
-        if self.state != "following":
-            self.action = "straight"
-        elif side > p.too_close_counts or values[self.diag_sensor] > p.diag_too_close_counts:
-            self.action = "away"
-        elif side < p.too_far_counts:
-            self.action = "towards"
+        diag = values[self.diag_sensor]
+        if self.state == "following" and side < p.lost_counts:
+            # nothing in view but no opening detected either: hold the course, never steer
+            # into what may be a door
+            self._history = []
+            turn = self._hold()
+        elif self.state == "following":
+            turn = self._follow(side, diag)
+            self._history = [*self._history[-p.drift_steps:], float(side)]
+            self._turns = [*self._turns[-p.hold_steps + 1:], turn] if p.hold_steps else []
+            self._carry = 0.0
+        elif self.state == "opening":
+            self._history = []
+            turn = self._hold()
         else:
-            self.action = "straight"
-        return self._speeds(self.action)
+            self._history = []
+            # seeking: bend gently towards the wall side
+            turn = -p.seek_turn_units if self.state == "seeking" else 0
+        self.action = "away" if turn > 0 else "towards" if turn < 0 else "straight"
+        return self._speeds(turn)
+
+    def _hold(self) -> int:
+        """Hold the course: the mean turn of the last ``hold_steps`` steps of following (what
+        this robot's imperfect motors needed to go straight along the wall), at most one unit,
+        dithered into whole units; straight on if the wall was not followed that long."""
+        p = self.params
+        if not p.hold_steps or len(self._turns) < p.hold_steps:
+            return 0
+        self._carry += self._integral
+        turn = round(self._carry)
+        self._carry -= turn
+        return turn
+
+    def _speeds(self, turn: int) -> tuple[int, int]:
+        """Wheel speeds for a turn of ``turn`` units of wheel-speed difference (positive away
+        from the wall): the outer wheel gains the larger half, the inner loses the rest."""
+        c = self.params.cruise_speed_units
+        # away from a right-hand wall is counter-clockwise: the right wheel runs faster
+        ccw = turn if self.side == "right" else -turn
+        up = (abs(ccw) + 1) // 2
+        down = abs(ccw) - up
+        if ccw >= 0:
+            return (c - down, c + up)
+        return (c + up, c - down)
+
+    def _follow(self, side: float, diag: float) -> int:
+        p = self.params
+        if p.rule == "bang_bang":
+            return self._bang_bang(side, diag)
+        # the paper's rule, graded: above the set-point (too close) turn away, the more the
+        # closer; a falling reading (drifting off) turns back towards the wall, the faster
+        # it falls the more (and a rising one away): the change over the last steps is the
+        # robot's heading relative to the wall
+        error = side - p.set_point_counts
+        if side < p.saturated_counts:
+            # the integral learns this robot's motor imperfection (the turn it needs to go
+            # straight), so the reading settles at the set-point, not beside it
+            self._integral = max(-p.integral_max_units, min(
+                p.integral_max_units, self._integral + p.ki_units_per_count * error))
+        u = p.kp_units_per_count * error + self._integral
+        if diag > p.diag_too_close_counts:
+            u += p.nose_turn_units
+        hist = self._history
+        if hist:
+            k = min(len(hist), p.drift_steps)
+            u += p.kd_units_per_count * (side - hist[-k]) / k
+        u = max(-p.turn_delta_units, min(p.turn_delta_units, u))
+        if side >= p.saturated_counts:
+            # saturated: the reading says nothing of the heading, so turn away gently
+            u = min(u, p.saturated_turn_units)
+        # whole speed units only: carry the fraction to the next step
+        self._carry_turn += u
+        turn = round(self._carry_turn)
+        self._carry_turn -= turn
+        return turn
+
+    def _bang_bang(self, side: float, diag: float) -> int:
+        p = self.params
+        mid = (p.too_close_counts + p.too_far_counts) / 2
+        hist = self._history
+        falling = (p.drift_counts is not None and len(hist) > p.drift_steps
+                   and hist[-1 - p.drift_steps] - side > p.drift_counts)
+        if side > p.too_close_counts or diag > p.diag_too_close_counts:
+            action = "away"
+        elif side < p.too_far_counts or falling:
+            action = "towards"
+        elif self.action == "away" and side > mid:
+            action = "away"
+        elif self.action == "towards" and side < mid:
+            action = "towards"
+        else:
+            action = "straight"
+        if action != "straight" and action == self.action:
+            self._turn_run += 1
+            if p.max_turn_steps and self._turn_run > p.max_turn_steps:
+                return 0
+        else:
+            self._turn_run = 1 if action != "straight" else 0
+        return {"straight": 0, "away": 1, "towards": -1}[action] * p.turn_delta_units
 
 
 @dataclass(frozen=True)
@@ -322,6 +465,17 @@ class FollowResult:
 
 def _distance(start: tuple[int, int], now: tuple[int, int]) -> float:
     return (abs(now[0] - start[0]) + abs(now[1] - start[1])) / 2 * khepera.MM_PER_PULSE
+
+
+def _read_proximity(robot: Robot, n: int) -> tuple[int, ...]:
+    """The 8 proximity readings, averaged over ``n`` reads (rounded to whole counts)."""
+    if n <= 1:
+        return tuple(robot.proximity())
+    total = [0] * khepera.SENSOR_COUNT
+    for _ in range(n):
+        for i, v in enumerate(robot.proximity()):
+            total[i] += v
+    return tuple(round(t / n) for t in total)
 
 
 def follow_wall(
@@ -382,7 +536,7 @@ def follow_wall(
             if t >= end_s:
                 reason = "time_limit"
                 break
-            prox = tuple(robot.proximity())
+            prox = _read_proximity(robot, p.reads_per_step)
             counts = tuple(robot.wheel_counts())
             distance = _distance(start_counts, counts)  # type: ignore[arg-type]
             speeds = follower.step(prox)
@@ -416,6 +570,58 @@ def follow_wall(
     return FollowResult(reason, samples, distance, robot.time - t0, follower, side)
 
 
+@dataclass(frozen=True)
+class CrossResult:
+    """What :func:`cross_opening` found: ``kind`` ``"door"`` (the side wall came back),
+    ``"corner"`` (a wall came up ahead across the corridor, or the opening went on longer than
+    ``door_max_gap_mm``) or ``"time_limit"``; ``gap_mm`` driven from the detection; the
+    ``follower`` to go on with after a door."""
+
+    kind: str
+    gap_mm: float
+    follower: WallFollower
+
+
+def cross_opening(
+    robot: Robot,
+    side: str,
+    follower: WallFollower,
+    params: WallFollowParams | None = None,
+    *,
+    deadline_s: float | None = None,
+    on_step: Callable[[FollowSample], object] | None = None,
+) -> CrossResult:
+    """Right after an opening was detected, drive on (holding the course) until it is clear
+    what it was: a door when the side wall comes back, a corner when a front sensor reads
+    ``corner_ahead_counts`` (the corridor's outer wall, across the end of the block) or after
+    ``door_max_gap_mm``. The motors keep running; follow with :func:`follow_wall` (door,
+    passing ``follower``) or :func:`turn_corner` with ``travelled_mm=gap_mm`` (corner).
+
+    Example:
+        >>> r = follow_wall(robot, "right", until={"opening"}, stop=False)   # doctest: +SKIP
+        >>> cross_opening(robot, "right", r.follower).kind                   # doctest: +SKIP
+        'door'
+    """
+    p = params if params is not None else follower.params
+    seen_ahead = False
+
+    def watch(sample: FollowSample) -> object:
+        nonlocal seen_ahead
+        if on_step is not None:
+            on_step(sample)
+        seen_ahead = max(sample.proximity[2], sample.proximity[3]) >= p.corner_ahead_counts
+        return seen_ahead
+
+    r = follow_wall(robot, side, until={"wall_back"}, max_mm=p.door_max_gap_mm,
+                    max_s=None if deadline_s is not None else 60.0, deadline_s=deadline_s,
+                    follower=follower, on_step=watch, stop=False)
+    if r.reason == "wall_back":
+        return CrossResult("door", r.distance_mm, r.follower)
+    if r.reason == "time_limit":
+        return CrossResult("time_limit", r.distance_mm, r.follower)
+    return CrossResult("corner", r.distance_mm, r.follower)
+
+
 # ---- corners ------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class CornerResult:
@@ -444,6 +650,8 @@ def turn_corner(
     kind: str = "outside",
     travelled_mm: float = 0.0,
     params: WallFollowParams | None = None,
+    on_step: Callable[[FollowSample], object] | None = None,
+    heading_error_deg: float = 0.0,
 ) -> CornerResult:
     """Take a corner of the wall on ``side`` and pick up the next wall on the same side.
 
@@ -465,19 +673,116 @@ def turn_corner(
         raise ValueError(f"corner kind must be 'outside' or 'inside', got {kind!r}")
     if kind == "outside":
         ahead = p.corner_advance_mm - float(travelled_mm)
-        if ahead > 0:
-            robot.move_forward(ahead, p.move_speed_units)
-        _spin(robot, side, p.corner_turn_deg, p.move_speed_units)
+        if ahead != 0:
+            robot.move_forward(ahead, p.move_speed_units)  # backwards if it went too far
+        _spin(robot, side, p.corner_turn_deg + heading_error_deg, p.move_speed_units)
     else:
-        creep = follow_wall(robot, side, until=(), max_mm=p.reacquire_max_mm, max_s=30.0,
-                            params=replace(p, wall_ahead_counts=p.inside_stop_counts),
-                            on_step=lambda s: max(s.proximity[2], s.proximity[3])
-                            >= p.inside_stop_counts)
-        del creep
-        _spin(robot, opposite(side), p.corner_turn_deg, p.move_speed_units)
+        prox = robot.proximity()
+        if max(prox[2], prox[3]) < p.inside_stop_counts:
+            follow_wall(robot, side, until={"wall_ahead"}, max_mm=p.reacquire_max_mm,
+                        max_s=30.0, params=replace(p, wall_ahead_counts=p.inside_stop_counts),
+                        on_step=on_step)
+        _spin(robot, opposite(side), p.corner_turn_deg - heading_error_deg, p.move_speed_units)
     result = follow_wall(robot, side, until={"wall_back"}, max_mm=p.reacquire_max_mm,
-                         max_s=60.0, params=p)
+                         max_s=60.0, params=p, on_step=on_step)
     return CornerResult(kind, result.reason == "wall_back", result.distance_mm, result.follower)
+
+
+@dataclass(frozen=True)
+class PlaceEvent:
+    """A place met by :func:`follow_block`: ``kind`` (``"door"``, ``"corner"`` for an outside
+    corner, ``"inside_corner"``), robot time ``t_s`` and odometer ``at_mm`` (distance travelled
+    since the start of the run) where it began, and ``gap_mm``, the length of the opening
+    (0 for an inside corner; for a corner, as far as the robot drove before turning)."""
+
+    kind: str
+    t_s: float
+    at_mm: float
+    gap_mm: float
+
+
+@dataclass
+class BlockRun:
+    """What :func:`follow_block` did: the ``places`` met in order, every control-step
+    ``samples`` (of every wall-following stretch; the moves inside corners are not sampled),
+    ``reason`` it stopped (``"time_limit"``, ``"places"``, ``"lost"``), and ``glitches``: openings
+    shorter than ``door_min_gap_mm`` (a dip of the reading, not a place), which were ignored."""
+
+    places: list[PlaceEvent]
+    samples: list[FollowSample]
+    reason: str
+    glitches: int = 0
+
+
+def follow_block(
+    robot: Robot,
+    side: str,
+    max_s: float = 120.0,
+    max_places: int | None = None,
+    params: WallFollowParams | None = None,
+    on_step: Callable[[FollowSample], object] | None = None,
+) -> BlockRun:
+    """Go round the office block with its wall on ``side``: follow the wall, cross doors,
+    turn outside corners (the wall ends and does not come back within ``door_max_gap_mm``)
+    and inside corners (a wall ahead), until ``max_s`` of robot time or ``max_places``.
+
+    This is the mission's driving loop without the map; the recorder and the laps benchmark
+    use it. Example:
+        >>> run = follow_block(robot, "right", max_s=60)        # doctest: +SKIP
+        >>> [e.kind for e in run.places][:3]                    # doctest: +SKIP
+        ['corner', 'door', 'corner']
+    """
+    side = _side(side)
+    p = params if params is not None else WallFollowParams()
+    end_s = robot.time + max_s
+    start = robot.wheel_counts()
+    places: list[PlaceEvent] = []
+    samples: list[FollowSample] = []
+
+    def log(sample: FollowSample) -> object:
+        samples.append(sample)
+        return on_step(sample) if on_step is not None else None
+
+    def odometer() -> float:
+        return _distance(start, robot.wheel_counts())
+
+    follower: WallFollower | None = None
+    reason = "time_limit"
+    glitches = 0
+    try:
+        while robot.time < end_s:
+            if max_places is not None and len(places) >= max_places:
+                reason = "places"
+                break
+            r = follow_wall(robot, side, until={"opening", "wall_ahead"}, max_s=None,
+                            deadline_s=end_s, params=p, follower=follower, on_step=log,
+                            stop=False)
+            if r.reason == "opening":
+                t_s, at_mm = robot.time, odometer()
+                cross = cross_opening(robot, side, r.follower, p, deadline_s=end_s, on_step=log)
+                if cross.kind == "time_limit":
+                    break
+                if cross.gap_mm < p.door_min_gap_mm:
+                    glitches += 1  # a dip in the reading, not a place
+                    follower = cross.follower
+                    continue
+                places.append(PlaceEvent(cross.kind, t_s, at_mm, cross.gap_mm))
+                if cross.kind == "door":
+                    follower = cross.follower
+                    continue
+                corner = turn_corner(robot, side, "outside", cross.gap_mm, p, on_step=log)
+            elif r.reason == "wall_ahead":
+                places.append(PlaceEvent("inside_corner", robot.time, odometer(), 0.0))
+                corner = turn_corner(robot, side, "inside", 0.0, p, on_step=log)
+            else:
+                break
+            if not corner.found_wall:
+                reason = "lost"
+                break
+            follower = corner.follower
+    finally:
+        robot.stop()
+    return BlockRun(places, samples, reason, glitches)
 
 
 def turn_around(robot: Robot, side: str, params: WallFollowParams | None = None) -> str:

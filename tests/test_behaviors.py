@@ -28,26 +28,64 @@ def readings(side: str, value: int, diag: int = 0, front: int = 0) -> list[int]:
 
 
 # ---- the rule, without a robot -------------------------------------------------------------
-@pytest.mark.parametrize("side", ["left", "right"])
-def test_follower_rule_is_mirrored(side):
-    f = WallFollower(side, replace(P, opening_threshold_counts=1000, rearm_counts=100))
-    c, d = P.cruise_speed_units, P.turn_delta_units
-    mid = (P.too_close_counts + P.too_far_counts) // 2
-    assert f.step(readings(side, mid)) == (c, c) and f.state == "following"
-    away = f.step(readings(side, P.too_close_counts + 1))
-    towards = f.step(readings(side, P.too_far_counts - 1))
-    # turning left = the left wheel slower; away from a right wall is a left turn
-    if side == "right":
-        assert away == (c - d, c + d) and towards == (c + d, c - d)
-    else:
-        assert away == (c + d, c - d) and towards == (c - d, c + d)
-    assert f.action == "towards"
+def ccw_turn(speeds):
+    """Wheel-speed difference right - left: positive turns counter-clockwise."""
+    return speeds[1] - speeds[0]
+
+
+@pytest.mark.parametrize("rule", ["paper", "bang_bang"])
+def test_follower_rule_is_mirrored(rule):
+    """The left follower does exactly what the right one does, with the wheels swapped."""
+    params = replace(P, rule=rule)
+    # a direct check on fresh followers, same readings on each side
+    right, left = WallFollower("right", params), WallFollower("left", params)
+    for value in [450, 460, 700, 900, 1023, 600, 500, 420, 350, 300, 250]:
+        r = right.step(readings("right", value))
+        lft = left.step(readings("left", value))
+        assert lft == (r[1], r[0])
+
+
+def test_paper_rule_turns_away_when_close_and_back_when_drifting():
+    f = WallFollower("right")
+    f.step(readings("right", P.set_point_counts))
+    f.step(readings("right", P.set_point_counts + 250))   # closer and closing
+    assert f.action == "away" and ccw_turn(f._speeds(1)) > 0  # away from a right wall = ccw
+    falling = (450, 420, 390, 360, 330, 300, 270)            # falling slowly: drifting off
+    for side, sign in (("right", -1), ("left", 1)):          # towards a left wall = ccw
+        f = WallFollower(side)
+        turns = [ccw_turn(f.step(readings(side, v))) for v in falling]
+        assert f.state == "following" and not f.detector.detections
+        assert sum(turns) * sign > 0 and all(t * sign >= 0 for t in turns)
+
+
+def test_bang_bang_rule_uses_the_limits():
+    params = replace(P, rule="bang_bang", opening_threshold_counts=1000, rearm_counts=100)
+    f = WallFollower("right", params)
+    d = params.turn_delta_units
+    f.step(readings("right", 450))
+    assert f.action == "straight"
+    assert ccw_turn(f.step(readings("right", P.too_close_counts + 1))) == d
+    assert ccw_turn(f.step(readings("right", P.too_far_counts - 1))) == -d
+
+
+def test_speeds_stay_in_range_and_whole_units():
+    import random
+
+    rng = random.Random(2)
+    for side in ("left", "right"):
+        f = WallFollower(side)
+        for _ in range(500):
+            r = [rng.randint(0, 1023) for _ in range(8)]
+            left, right = f.step(r)
+            assert isinstance(left, int) and isinstance(right, int)
+            assert abs(left - P.cruise_speed_units) + abs(right - P.cruise_speed_units) <= (
+                P.turn_delta_units)
 
 
 def test_diagonal_sensor_turns_away_too():
     f = WallFollower("right")
-    f.step(readings("right", 500))
-    assert f.step(readings("right", 500, diag=P.diag_too_close_counts + 1)) == (3, 7)
+    f.step(readings("right", 450))
+    f.step(readings("right", 450, diag=P.diag_too_close_counts + 1))
     assert f.action == "away"
 
 
@@ -59,8 +97,9 @@ def test_follower_holds_course_through_an_opening_and_reports_wall_back():
         speeds = f.step(readings("right", v))
         events.append((f.state, f.opening, f.wall_back, speeds))
     assert events[2][:2] == ("opening", True)
-    # no steering towards the vanished wall while the opening lasts
+    # no steering towards the vanished wall while the opening lasts (course held)
     assert all(e[3] == (P.cruise_speed_units,) * 2 for e in events[2:8])
+    assert all(e[0] == "opening" for e in events[2:8])
     assert [e[2] for e in events] == [True, False, False, False, False, False, False, False,
                                       True, False]
     assert f.detector.detections == detect_openings(seq, P.opening_threshold_counts)
@@ -68,8 +107,9 @@ def test_follower_holds_course_through_an_opening_and_reports_wall_back():
 
 def test_new_follower_seeks_before_following():
     f = WallFollower("left")
-    for _ in range(5):
-        assert f.step(readings("left", 0)) == (P.cruise_speed_units,) * 2
+    c = P.cruise_speed_units
+    for _ in range(5):  # a gentle bend towards the (left) wall side: the right wheel faster
+        assert f.step(readings("left", 0)) == (c, c + P.seek_turn_units)
         assert f.state == "seeking" and not f.opening
     f.step(readings("left", 400))
     assert f.state == "following" and f.wall_back
