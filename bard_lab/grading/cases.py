@@ -21,7 +21,7 @@ import copy
 import hashlib
 import math
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
@@ -60,7 +60,6 @@ class Case:
     args: tuple
     expected: Any = None
     name: str = ""
-    info: dict = field(default_factory=dict, compare=False)
 
     def fresh_args(self) -> tuple:
         """A deep copy of the arguments, so no call can spoil them for the next one."""

@@ -273,6 +273,7 @@ class Sandbox:
                 os.close(fd)
         self._to, self._from, self._out = to_w, from_r, out_r
         os.set_blocking(self._to, False)
+        os.set_blocking(self._out, False)
         self._buf = bytearray()
         self._sel = selectors.DefaultSelector()
         self._sel.register(self._from, selectors.EVENT_READ, "reply")
@@ -295,7 +296,7 @@ class Sandbox:
             pass
         if is_root():
             kill_uid(self.slot.uid)  # anything else running as the worker's uid
-        self._drain_output(0)
+        self._drain_output()
         self._sel.close()
         for fd in (self._to, self._from, self._out):
             try:
@@ -327,12 +328,12 @@ class Sandbox:
     def _wait_any(self, timeout: float) -> None:
         for key, _ in self._sel.select(timeout):
             if key.data == "output":
-                self._drain_output(0)
+                self._drain_output()
 
-    def _drain_output(self, _timeout: float) -> None:
-        while True:
+    def _drain_output(self) -> None:
+        """Read what the worker printed (at most 1 MB a call, so a flood cannot stall us)."""
+        for _ in range(16):
             try:
-                os.set_blocking(self._out, False)
                 chunk = os.read(self._out, 65536)
             except (BlockingIOError, OSError, ValueError):
                 return
@@ -367,7 +368,7 @@ class Sandbox:
                 return "timeout"
             for key, _ in self._sel.select(left):
                 if key.data == "output":
-                    self._drain_output(0)
+                    self._drain_output()
                     continue
                 try:
                     chunk = os.read(self._from, 1 << 20)
