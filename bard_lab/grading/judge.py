@@ -227,10 +227,14 @@ def _detector_message(case: Case, got: list[int]) -> str:
                 f"sample {j} is not an opening: the drop there is {values[j - 1] - values[j]:g},"
                 f" not more than threshold {threshold:g}")
         else:
+            k = states[j][1]
+            own = (f" (sample {k}'s own reading, {values[k]:g}, does not count: the detector "
+                   f"disarms there and checks re-arming from the next sample on)"
+                   if k is not None and values[k] >= again else "")
             lines.append(
-                f"sample {j} is not an opening: after the detection at sample {states[j][1]} the "
-                f"detector stays disarmed until a reading is at least rearm = {again:g}, and "
-                f"none was (re-arming is what makes one door give one detection)")
+                f"sample {j} is not an opening: after the detection at sample {k} the "
+                f"detector stays disarmed until a later reading is at least rearm = {again:g}, "
+                f"and none was{own}; re-arming is what makes one door give one detection")
     if not missing and not extra:
         lines.append("the same indices, but in the wrong order or repeated")
     return "; ".join(lines)
