@@ -199,9 +199,10 @@ def explain_plan_next(
                                  f"destination (steps away: {others})")
     a, b = tied
     if bag[a] != bag[b]:
-        office = a if bag[a] > bag[b] else b
-        return finish(office, 3, f"{a} and {b} are both {_n(near, 'step')} away; {office} has more "
-                                 f"messages ({bag[a]} vs {bag[b]})")
+        office, other = (a, b) if bag[a] > bag[b] else (b, a)
+        return finish(office, 3, f"{a} and {b} are both {_n(near, 'step')} away; {office} has "
+                                 f"more messages ({bag[office]}, against {bag[other]} for "
+                                 f"{other})")
     ahead = [o for o in tied if steps(here, o, ring)[0 if heading == "cw" else 1] == near][0]
     return Decision(ahead, heading, 4,
                     f"{a} and {b} are both {_n(near, 'step')} away with "
