@@ -470,7 +470,7 @@ class DriveParams:
     door_min_mm: float = 45.0        # a door's opening is at least this long ...
     door_max_mm: float = 110.0       # ... and at most this; longer ones are corners
     corner_advance_mm: float = 45.0  # at an outside corner: from the confirmation to the turn
-    seek_angle_deg: float = 4.0      # looking for the wall: aim this much towards it
+    seek_angle_deg: float = 8.0      # looking for the wall: aim this much towards it
     cross_angle_deg: float = 10.0    # crossing an opening: the same, to meet a door's far side
     clear_deg: float = 15.0          # a wall ahead at a door's far side: turn this much away
     inside_stop_counts: int = 750    # at an inside corner, creep up until the front reads this

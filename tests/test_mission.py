@@ -331,3 +331,86 @@ def test_outside_corner_seen_as_open_floor_counts_but_another_place_does_not():
     robot = FakeRobot(world)
     with pytest.raises(MissionError, match="counted corner A"):
         deliver(robot, [103], 101, "cw", driver=WrongPlace(robot, BARD, 101, "cw"))
+
+
+# ---- real missions in the simulator ---------------------------------------------------------
+
+sim = pytest.importorskip("bard_lab.sim.robot")
+
+
+def sim_robot(world, seed, start, heading):
+    import bard_lab
+
+    return bard_lab.connect("sim", world=world, seed=seed, start=(start, heading))
+
+
+@pytest.mark.parametrize(
+    "world, seed, mail, start, heading, places",
+    [
+        ("bard", 1, [102, 103], 101, "cw", ["A", "102", "B", "103"]),
+        ("bard8", 2, [106, 108, 108], 105, "ccw", ["106", "C", "107", "108"]),
+        ("lshape", 1, [102, 103], 101, "cw", ["A", "B", "102", "C", "103"]),  # inside corner B
+        ("lshape", 1, [101, 104], 103, "ccw", ["D", "104", "E", "F", "101"]),  # turns round
+    ],
+)
+def test_missions_in_the_simulator(world, seed, mail, start, heading, places):
+    robot = sim_robot(world, seed, start, heading)
+    with robot:
+        log = deliver(robot, mail, start, heading)
+        assert robot.wheel_speeds() == (0, 0)
+    ring = ring_of(robot.world)
+    assert log.route == plan_route(start, heading, Counter(mail), ring)
+    assert log.deliveries == [(o, Counter(mail)[o]) for o, _ in log.route]
+    assert log.places == places  # every place, each one checked against the ground truth
+    assert len(log.trajectory_mm) > 100 and log.t_s < 120
+
+
+def ring_of(world):
+    from bard_lab.topomap import Topomap
+
+    return Topomap.from_world(world).ring
+
+
+def test_simulated_robot_with_the_wrong_map_stops_and_says_why():
+    import bard_lab
+
+    robot = sim_robot("bard", 1, 101, "cw")
+    with robot:
+        with pytest.raises(MissionError) as caught:
+            deliver(robot, [102], 101, "cw", world=bard_lab.World.load("bard8"))
+        robot.sleep(0.1)
+        assert robot.wheel_speeds() == (0, 0)
+    exc = caught.value  # the bard8 map has office 102 next; the robot meets corner A
+    assert "counted office 102 after office 101 going cw" in str(exc)
+    assert "corner:A" in exc.seen and exc.expected == "door:102"
+
+
+def test_simulated_mission_time_limit_and_planner_error():
+    with sim_robot("bard", 1, 101, "cw") as robot:
+        with pytest.raises(MissionError, match="time limit of 10 s passed"):
+            deliver(robot, [103], 101, "cw", time_limit_s=10)
+        robot.sleep(0.1)
+        assert robot.wheel_speeds() == (0, 0)
+    with sim_robot("bard", 1, 101, "cw") as robot:
+        with pytest.raises(PlannerError, match="returned 'north'"):
+            deliver(robot, [103], 101, "cw", planner=lambda *a: "north")
+
+
+def test_demo_command(tmp_path, capsys):
+    import argparse
+
+    from bard_lab.commands import demo
+
+    parser = argparse.ArgumentParser()
+    demo.configure(parser)
+    plot = tmp_path / "demo.png"
+    assert demo.run(parser.parse_args(["--plot", str(plot)])) == 0
+    out = capsys.readouterr().out
+    assert "plan: 104 (ccw) -> 103 (ccw) -> 102 (ccw)" in out
+    assert "deliver  2 messages for 104" in out and "done" in out
+    assert f"saved a picture of the run to {plot}" in out
+    assert plot.read_bytes()[:4] == b"\x89PNG"
+    assert demo.run(parser.parse_args(["--mail", "102,x", "--plot", str(plot)])) == 2
+    assert "--mail takes office numbers" in capsys.readouterr().err
+    assert demo.run(parser.parse_args(["--mail", "109", "--plot", str(plot)])) == 2
+    assert "not on the ring" in capsys.readouterr().err
