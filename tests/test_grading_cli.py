@@ -162,5 +162,21 @@ def test_the_bundle_writes_results_even_when_the_grader_cannot_start(tmp_path):
     assert r["score"] == 0 and r["tests"][0]["name"] == "grader error"
 
 
+def test_grading_only_some_exercises(tmp_path):
+    out = tmp_path / "r.json"
+    assert main(["grade", str(FIXTURES / "hostile_missing.py"), "--results", str(out),
+                 "--exercise", "ring_distance"]) == 0
+    r = assert_gradescope(out)
+    assert r["score"] == 20 and {t["name"].split(":")[0] for t in r["tests"]} == \
+        {"ring_distance"}
+    with pytest.raises(SystemExit):
+        main(["grade", "x.py", "--exercise", "plan_nxt"])
+    assert main(["bundle", "--bank-seed", "1", "--exercise", "ring_distance",
+                 str(tmp_path / "dist")]) == 0
+    with zipfile.ZipFile(tmp_path / "dist" / "bard-lab-autograder.zip") as zf:
+        assert b"--exercise ring_distance" in zf.read("run_autograder")
+    assert main(["bundle", "--bank-seed", "1", "--exercise", "nope", str(tmp_path)]) == 2
+
+
 def test_bundle_needs_a_seed(tmp_path):
     assert main(["bundle", "--bank-seed", " ", str(tmp_path)]) == 2

@@ -17,6 +17,8 @@ HELP = "write the Gradescope autograder zip (setup.sh, run_autograder, the seed,
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bank-seed", required=True,
                         help="the course's secret seed for the hidden tests")
+    parser.add_argument("--exercise", action="append", default=None, metavar="NAME",
+                        help="grade only this exercise (repeat for several; default: all)")
     parser.add_argument("outdir", type=Path, metavar="OUTDIR", help="folder for the zip")
 
 
@@ -25,7 +27,8 @@ def run(args: argparse.Namespace) -> int:
     from ..grading.errors import GraderError
 
     try:
-        path = build_bundle(args.outdir, args.bank_seed)
+        exercises = tuple(dict.fromkeys(args.exercise)) if args.exercise else None
+        path = build_bundle(args.outdir, args.bank_seed, exercises)
     except GraderError as exc:
         print(f"bard-lab bundle: {exc}", file=sys.stderr)
         return 2

@@ -14,6 +14,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..grading import EXERCISE_NAMES
+
 HELP = "grade .py/.ipynb submissions in a sandbox against the hidden tests (Gradescope output)"
 SEED_FILE = "bank-seed.txt"
 
@@ -34,6 +36,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="submissions graded in parallel (default: 2 per core, at most 4)")
     parser.add_argument("--time-limit", type=float, default=1.0, metavar="SECONDS",
                         help="per-case time limit (default 1 s)")
+    parser.add_argument("--exercise", action="append", default=None, metavar="NAME",
+                        choices=EXERCISE_NAMES,
+                        help="grade only this exercise (repeat for several; default: all of "
+                             f"{', '.join(EXERCISE_NAMES)})")
 
 
 def _files(paths: list[str]) -> tuple[list[Path], list[str]]:
@@ -85,6 +91,7 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:
         return usage(f"cannot read the bank seed: {exc}")
     limits = Limits(case_s=args.time_limit)
+    exercises = tuple(dict.fromkeys(args.exercise)) if args.exercise else None
     files, missing = _files(args.submissions)
     results_path = args.results or Path("results.json")
     if missing:
@@ -103,14 +110,15 @@ def run(args: argparse.Namespace) -> int:
             return 0
         from ..grading.runner import grade_submission
 
-        report = grade_submission(files[0], seed, limits)
+        report = grade_submission(files[0], seed, limits, exercises)
         gradescope.write_results(results_path, report.results)
         print(f"{files[0].name}: score {report.results['score']:g} "
               f"({report.seconds:.1f} s); wrote {results_path}")
         return 0
     from ..grading.batch import grade_many
 
-    reports = grade_many(files, args.out, seed, jobs=args.jobs, limits=limits)
+    reports = grade_many(files, args.out, seed, jobs=args.jobs, limits=limits,
+                         exercises=exercises)
     print(f"graded {len(reports)} submissions; wrote {args.out}/<name>/results.json, "
           f"{args.out}/class.csv and {args.out}/pass_rates.csv")
     return 0

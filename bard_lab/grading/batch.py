@@ -48,6 +48,7 @@ def grade_many(
     limits: Limits | None = None,
     progress: TextIO | None = None,
     grade: Callable[..., Report] = grade_submission,
+    exercises: tuple[str, ...] | None = None,
 ) -> list[Report]:
     """Grade every submission; write results, class.csv and pass_rates.csv under ``out_dir``."""
     paths = [Path(p) for p in paths]
@@ -58,7 +59,8 @@ def grade_many(
     stream = progress if progress is not None else sys.stderr
     reports: list[Report | None] = [None] * len(paths)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        futures = {pool.submit(grade, p, seed, limits): k for k, p in enumerate(paths)}
+        futures = {pool.submit(grade, p, seed, limits, exercises): k
+                   for k, p in enumerate(paths)}
         for done, future in enumerate(as_completed(futures), start=1):
             k = futures[future]
             try:

@@ -50,7 +50,7 @@ mkdir -p "$root/results"
 rm -f "$results"
 cd "$root" || exit 0
 "$python" -m bard_lab.grading grade --bank "$root/source/bank" "$root/submission" \\
-    --results "$results" --time-limit "${BARD_LAB_TIME_LIMIT:-1}"
+    --results "$results" --time-limit "${BARD_LAB_TIME_LIMIT:-1}" EXERCISE_OPTIONS
 if [ ! -s "$results" ]; then
     cat > "$results" <<'JSON'
 {"score": 0, "execution_time": 0,
@@ -101,8 +101,19 @@ def _add(zf: zipfile.ZipFile, name: str, data: bytes, mode: int) -> None:
     zf.writestr(info, data)
 
 
-def build_bundle(out_dir: str | Path, seed: int | str) -> Path:
-    """Write ``out_dir/bard-lab-autograder.zip`` for ``seed``; return its path."""
+def build_bundle(
+    out_dir: str | Path, seed: int | str, exercises: tuple[str, ...] | None = None
+) -> Path:
+    """Write ``out_dir/bard-lab-autograder.zip`` for ``seed``; return its path.
+
+    ``exercises``: grade only these (default: every exercise).
+    """
+    from . import EXERCISE_NAMES
+
+    for name in exercises or ():
+        if name not in EXERCISE_NAMES:
+            raise GraderError(f"unknown exercise {name!r}: choose from {EXERCISE_NAMES}")
+    options = " ".join(f"--exercise {name}" for name in exercises or ())
     text = str(seed).strip()
     if not text or "\n" in text:
         raise GraderError(f"the bank seed must be one non-empty line, got {seed!r}")
@@ -111,7 +122,8 @@ def build_bundle(out_dir: str | Path, seed: int | str) -> Path:
     path = out_dir / ZIP_NAME
     with zipfile.ZipFile(path, "w") as zf:
         _add(zf, "setup.sh", SETUP_SH.encode(), 0o755)
-        _add(zf, "run_autograder", RUN_AUTOGRADER.encode(), 0o755)
+        script = RUN_AUTOGRADER.replace(" EXERCISE_OPTIONS", f" {options}" if options else "")
+        _add(zf, "run_autograder", script.encode(), 0o755)
         _add(zf, "bank/bank-seed.txt", f"{text}\n".encode(), 0o600)
         for name, data in _kit_files():
             _add(zf, f"kit/{name}", data, 0o644)
