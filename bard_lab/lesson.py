@@ -23,6 +23,7 @@ import subprocess
 import sys
 import threading
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from .assign import NotDoneYet  # noqa: F401 - re-exported: notebooks and doctests use it
@@ -50,6 +51,27 @@ def sim_seconds(full_s: float, quick_s: float) -> float:
     if full_s <= 0 or quick_s <= 0:
         raise ValueError(f"run lengths must be positive, got {full_s!r} and {quick_s!r}")
     return quick_s if quick() else full_s
+
+
+def data_path(name: str | None = None) -> Path:
+    """The kit's ``data/`` folder of recorded traces, or one file in it.
+
+    Notebooks use this instead of a relative path, so they run from any folder (a student
+    copy made with ``bard-lab assign`` lives elsewhere). Raises FileNotFoundError naming the
+    file and listing what is there.
+
+    Example:
+        >>> data_path("follow_right_bard.csv").name
+        'follow_right_bard.csv'
+    """
+    folder = Path(__file__).resolve().parent.parent / "data"
+    if name is None:
+        return folder
+    path = folder / name
+    if not path.exists():
+        known = sorted(p.name for p in folder.glob("*.csv")) if folder.is_dir() else []
+        raise FileNotFoundError(f"no trace {name!r} in {folder}; there are: {known}")
+    return path
 
 
 _PORT = re.compile(r"(/dev/\S+|socket://\S+|COM\d+)")

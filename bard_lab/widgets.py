@@ -33,6 +33,7 @@ import ipywidgets as widgets
 import numpy as np
 
 from . import detect
+from .errors import BardLabError
 
 #: Distance (mm of travel) within which a detection counts as finding a true opening.
 DEFAULT_TOLERANCE_MM = 40.0
@@ -185,3 +186,234 @@ class ThresholdTuner(widgets.VBox):
         bottom.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
         fig.tight_layout()
         return fig
+
+
+class LiveTuner(widgets.VBox):
+    """Tune the wall follower and the opening detector on a running robot.
+
+    Sliders set the detector's ``opening_threshold_counts`` and the wall-following limits
+    ``too_close_counts`` and ``too_far_counts`` (:class:`bard_lab.behaviors.WallFollowParams`).
+    The robot goes round the office block one *place* (door or corner) at a time with
+    :func:`bard_lab.behaviors.follow_block`; each stretch uses the sliders' values at its start,
+    so a change takes effect from the next place on. "Next place" drives one stretch; the play
+    button drives one stretch per tick until paused. The robot is stopped at the end of every
+    stretch, so closing the page never leaves it driving.
+
+    Works on any robot (simulator, virtual or real Khepera); on the simulator the status also
+    shows what was really beside the robot and how often it touched a wall.
+
+    Example::
+
+        live = LiveTuner(robot, side="right")
+        live.drive(places=3)        # the same as pressing "Next place" three times
+        live                        # show it
+    """
+
+    def __init__(self, robot: Any, side: str = "right", params: Any = None, *,
+                 stretch_s: float = 30.0, window: int = 400, width_in: float = 9.0) -> None:
+        from .behaviors import WallFollowParams
+
+        if side not in ("left", "right"):
+            raise ValueError(f"side must be 'left' or 'right', got {side!r}")
+        if stretch_s <= 0:
+            raise ValueError(f"stretch_s must be positive, got {stretch_s}")
+        self.robot = robot
+        self.side = side
+        self.params = params if params is not None else WallFollowParams()
+        self.stretch_s = float(stretch_s)
+        self.window = int(window)
+        self.width_in = width_in
+        self.samples: list[Any] = []
+        self.places: list[tuple[str, float]] = []  # (kind, odometer mm)
+        self.detections: list[int] = []  # indices into samples
+        self.contacts = 0
+        self.stretches = 0
+        self.odometer_mm = 0.0
+        self.last_reason = ""
+        self.problem = ""  # what stopped the last stretch, if it failed
+        p = self.params
+        self.threshold = widgets.IntSlider(
+            value=int(p.opening_threshold_counts), min=20, max=800, step=10,
+            description="opening", continuous_update=False)
+        self.too_close = widgets.IntSlider(
+            value=int(p.too_close_counts), min=100, max=1000, step=10,
+            description="too close", continuous_update=False)
+        self.too_far = widgets.IntSlider(
+            value=int(p.too_far_counts), min=20, max=900, step=10,
+            description="too far", continuous_update=False)
+        self.next_button = widgets.Button(description="Next place", icon="step-forward")
+        self.play = widgets.Play(interval=300, min=0, max=10**6, step=1, description="drive")
+        self.status = widgets.HTML()
+        self.image = widgets.Image(format="png")
+        self.image.add_class("bard-live-plot")
+        self.next_button.on_click(lambda _: self.drive(1))
+        self.play.observe(self._tick, names="value")
+        self.too_close.observe(self._limits_changed, names="value")
+        self.too_far.observe(self._limits_changed, names="value")
+        super().__init__([
+            widgets.HBox([self.threshold, self.too_close, self.too_far]),
+            widgets.HBox([self.next_button, self.play]), self.status, self.image])
+        self.add_class("bard-live")
+        self._redraw()
+
+    def _limits_changed(self, change: Any) -> None:
+        # keep the band the right way round: too far must stay below too close
+        if self.too_far.value >= self.too_close.value:
+            if change["owner"] is self.too_far:
+                self.too_far.value = self.too_close.value - 10
+            else:
+                self.too_close.value = self.too_far.value + 10
+
+    def current_params(self) -> Any:
+        """The WallFollowParams the next stretch will use (the sliders' values)."""
+        from dataclasses import replace
+
+        return replace(self.params, opening_threshold_counts=float(self.threshold.value),
+                       too_close_counts=int(self.too_close.value),
+                       too_far_counts=int(self.too_far.value))
+
+    def _tick(self, change: Any) -> None:
+        try:
+            self.drive(1)
+        except Exception:
+            self.play.playing = False
+            raise
+
+    def drive(self, places: int = 1) -> None:
+        """Drive on round the block until ``places`` more doors/corners have been met."""
+        from .behaviors import follow_block
+
+        if isinstance(places, bool) or not isinstance(places, int) or places < 1:
+            raise ValueError(f"places must be a whole number >= 1, got {places!r}")
+        truth = getattr(self.robot, "truth", None)
+
+        def on_step(sample: Any) -> None:
+            if truth is not None and truth().contact:
+                self.contacts += 1
+
+        for _ in range(places):
+            first = len(self.samples)
+            try:
+                run = follow_block(self.robot, self.side, max_s=self.stretch_s, max_places=1,
+                                   params=self.current_params(), on_step=on_step)
+            except BardLabError as exc:  # stuck against a wall, link lost, ...: say so
+                self.problem = f"{type(exc).__name__}: {exc}"
+                self.play.playing = False
+                break
+            finally:
+                self.robot.stop()
+            base = self.odometer_mm
+            for sample in run.samples:
+                self.samples.append(sample)
+                if sample.opening:
+                    self.detections.append(len(self.samples) - 1)
+            for place in run.places:
+                self.places.append((place.kind, base + place.at_mm))
+            if len(self.samples) > first:
+                self.odometer_mm = base + max(
+                    (s.distance_mm for s in run.samples), default=0.0)
+            self.stretches += 1
+            self.last_reason = run.reason
+            if run.reason == "lost":
+                self.play.playing = False
+                break
+        self._redraw()
+
+    def _redraw(self) -> None:
+        from .khepera import LEFT_SIDE, RIGHT_SIDE
+
+        sensor = RIGHT_SIDE if self.side == "right" else LEFT_SIDE
+        kinds = ", ".join(k for k, _ in self.places[-6:]) or "none yet"
+        beside = ""
+        if hasattr(self.robot, "truth"):
+            t = self.robot.truth()
+            beside = (f" &nbsp; really beside it: <span id='bard-live-beside'>"
+                      f"{html.escape(getattr(t, self.side))}</span>; wall contacts: "
+                      f"<span id='bard-live-contacts'>{self.contacts}</span> steps")
+        trouble = (f"<br><b>stopped</b>: <span id='bard-live-problem'>"
+                   f"{html.escape(self.problem)}</span>") if self.problem else ""
+        self.status.value = (
+            f"<div id='bard-live-status'>t = {self.robot.time:.1f} s; stretches: "
+            f"<span id='bard-live-stretches'>{self.stretches}</span>; places met: "
+            f"<span id='bard-live-places'>{len(self.places)}</span> (last: {kinds}); "
+            f"openings detected: <span id='bard-live-detections'>{len(self.detections)}"
+            f"</span>{beside}{trouble}</div>")
+        fig, ax = _figure(self.width_in, 3.2)
+        recent = self.samples[-self.window:]
+        offset = len(self.samples) - len(recent)
+        if recent:
+            xs = list(range(offset, len(self.samples)))
+            ax.plot(xs, [s.proximity[sensor] for s in recent], lw=1, label="side reading")
+            ax.axhline(self.too_close.value, color="tab:red", ls=":", label="too close")
+            ax.axhline(self.too_far.value, color="tab:orange", ls=":", label="too far")
+            hits = [i for i in self.detections if i >= offset]
+            ax.plot(hits, [self.samples[i].proximity[sensor] for i in hits], "v",
+                    color="black", ms=8, label="opening detected")
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+        else:
+            ax.text(0.5, 0.5, "press Next place (or play) to drive", ha="center",
+                    va="center", transform=ax.transAxes)
+        ax.set_xlabel("control step")
+        ax.set_ylabel("counts")
+        ax.set_ylim(-20, 1043)
+        fig.tight_layout()
+        self.image.value = _fig_png(fig)
+
+
+class ReplayViewer(widgets.VBox):
+    """A scrubbable replay of a mission: move the slider (or press play) to move the robot
+    along its recorded path; the event log up to that moment is shown beside it.
+
+    ``log`` is a :class:`bard_lab.mission.MissionLog` with a trajectory (simulator runs), or
+    anything with ``events``, ``trajectory_mm`` (``(t_s, x_mm, y_mm)`` triples) and ``world``.
+
+    Example::
+
+        log = bard_lab.deliver(robot, {102: 1, 104: 2}, 101, "cw")
+        ReplayViewer(log)
+    """
+
+    def __init__(self, log: Any, *, frames: int = 120, width_in: float = 6.5) -> None:
+        trajectory = list(getattr(log, "trajectory_mm", []) or [])
+        if not trajectory:
+            raise ValueError("this run has no trajectory to replay (only simulator runs "
+                             "record one); print the event log instead: print(log)")
+        self.log = log
+        self.trajectory = trajectory
+        self.width_in = width_in
+        last = len(trajectory) - 1
+        step = max(1, last // max(1, frames))
+        self.time = widgets.IntSlider(value=last, min=0, max=last, step=step,
+                                      description="sample", continuous_update=False,
+                                      layout=widgets.Layout(width="500px"))
+        self.play = widgets.Play(value=last, min=0, max=last, step=step, interval=150,
+                                 description="replay")
+        widgets.jslink((self.play, "value"), (self.time, "value"))
+        self.image = widgets.Image(format="png")
+        self.image.add_class("bard-replay-plot")
+        self.events = widgets.HTML(layout=widgets.Layout(width="380px"))
+        self.time.observe(lambda _: self.update(), names="value")
+        super().__init__([widgets.HBox([self.play, self.time]),
+                          widgets.HBox([self.image, self.events])])
+        self.add_class("bard-replay")
+        self.update()
+
+    def update(self) -> None:
+        """Redraw for the slider's sample."""
+        from .plots import plot_world
+
+        i = self.time.value
+        t_s, x, y = self.trajectory[i][:3]
+        xs = [p[1] for p in self.trajectory[: i + 1]]
+        ys = [p[2] for p in self.trajectory[: i + 1]]
+        done = [e for e in self.log.events if e.t_s <= t_s]
+        delivered = [e for e in done if e.kind == "deliver" and e.xy_mm is not None]
+        fig, ax = _figure(self.width_in, self.width_in * 0.85)
+        plot_world(self.log.world, xs, ys, markers=[e.xy_mm[:2] for e in delivered],
+                   title=f"t = {t_s:.1f} s: {len(delivered)} deliveries", ax=ax)
+        ax.plot([x], [y], "o", color="tab:purple", ms=10, label="robot")
+        fig.tight_layout()
+        self.image.value = _fig_png(fig)
+        lines = [html.escape(str(e)) for e in done[-14:]]
+        self.events.value = ("<pre id='bard-replay-log' style='font-size:11px'>"
+                             + "\n".join(lines) + "</pre>")
