@@ -256,7 +256,8 @@ class Body:
             gl, gr = el * gain_l, er * gain_r
             v = 0.5 * (gl + gr)
             w = (gr - gl) / (2.0 * hb)
-            c, s = cos(th), sin(th)
+            # move along the chord of the step's arc: the mid-step heading (2nd order exact)
+            c, s = cos(th + 0.5 * w * dt), sin(th + 0.5 * w * dt)
             travel = abs(v) * dt
             if free <= travel:
                 self.x_mm, self.y_mm = x, y
