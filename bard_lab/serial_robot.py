@@ -26,6 +26,8 @@ Example (with ``bard-lab serve --tcp 4000`` running)::
 from __future__ import annotations
 
 import errno
+import os
+import select
 import threading
 import time as _time
 import warnings
@@ -203,6 +205,9 @@ class KRobot(Robot):
         self._busy_line = profile.error_reply("busy") if "busy" in texts else None
         self._t0 = _time.monotonic()
         self._port = self._open_port(port, baud)
+        # a POSIX device (a real port or a pty) is read straight from its file descriptor
+        is_posix = type(self._port).__module__ == "serial.serialposix"
+        self._fd: int | None = getattr(self._port, "fd", None) if is_posix else None
         try:
             self._bios, self._protocol_version = self._identify()
         except BaseException:
@@ -344,9 +349,27 @@ class KRobot(Robot):
                     f"{what} from {self.port_name} within {self.timeout_s:g} s", sent, got
                 )
             try:
-                rx += port.read(port.in_waiting or 1)
+                if self._fd is None:
+                    rx += port.read(port.in_waiting or 1)
+                else:
+                    rx += self._read_fd(min(_POLL_S, deadline - _time.monotonic()))
             except (serial.SerialException, OSError) as exc:
                 raise self._lose(exc, sent, bytes(rx)) from exc
+
+    def _read_fd(self, wait_s: float) -> bytes:
+        """Whatever a POSIX port has, after waiting up to ``wait_s`` for the first byte: one
+        select() and one read() for a whole reply (pyserial reads in_waiting, then again)."""
+        fd = self._fd
+        ready, _, _ = select.select([fd], [], [], max(0.0, wait_s))
+        if not ready:
+            return b""
+        try:
+            data = os.read(fd, 4096)
+        except BlockingIOError:
+            return b""
+        if not data:
+            raise OSError("the device reports data but returns none (disconnected?)")
+        return data
 
     def _exchange(self, line: bytes) -> bytes:
         import serial

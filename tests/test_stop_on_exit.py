@@ -81,9 +81,10 @@ SCRIPT = textwrap.dedent("""
     if mode == "raise":
         raise RuntimeError("student bug")
     if mode == "wait":
-        while True:
+        while True:  # a student's loop, at about the real robot's pace
             robot.proximity()
             robot.sleep(0.01)
+            time.sleep(0.01)
     # mode "exit": the script just ends with the robot still open and driving
 """)
 
@@ -181,6 +182,8 @@ def _execute(kc, code: str, timeout_s: float = 30.0) -> tuple[str, dict]:
         if msg["msg_type"] == "status" and msg["content"]["execution_state"] == "idle":
             break
     reply = kc.get_shell_msg(timeout=timeout_s)
+    while reply["parent_header"].get("msg_id") != msg_id:
+        reply = kc.get_shell_msg(timeout=timeout_s)
     return "".join(out), reply["content"]
 
 
@@ -203,7 +206,8 @@ def test_jupyter_failing_and_interrupted_cells_stop_every_open_robot(khepera):
         # a cell that fails while both robots drive
         _, reply = _execute(kc, "sim.set_speed(5, 5)\nk.set_speed(5, 5)\n1 / 0\n")
         assert reply["status"] == "error" and reply["ename"] == "ZeroDivisionError"
-        out, _ = _execute(kc, "sim.sleep(0.1)\nprint(sim.wheel_speeds(), sim.closed)\n")
+        out, reply = _execute(kc, "sim.sleep(0.1)\nprint(sim.wheel_speeds(), sim.closed)\n")
+        assert reply["status"] == "ok", reply
         assert out.strip() == "(0, 0) False"  # stopped, still open for the next cell
         assert khepera.speeds_sent() == ["D,5,5", "D,0,0"]
 
@@ -222,7 +226,8 @@ def test_jupyter_failing_and_interrupted_cells_stop_every_open_robot(khepera):
             reply = kc.get_shell_msg(timeout=30)
         assert reply["content"]["status"] == "error"
         assert reply["content"]["ename"] == "KeyboardInterrupt"
-        out, _ = _execute(kc, "sim.sleep(0.1)\nprint(sim.wheel_speeds())\n")
+        out, reply = _execute(kc, "sim.sleep(0.1)\nprint(sim.wheel_speeds())\n")
+        assert reply["status"] == "ok", reply
         assert out.strip() == "(0, 0)"
         assert khepera.speeds_sent()[-2:] == ["D,6,6", "D,0,0"]
 
