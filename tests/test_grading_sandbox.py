@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import os
+import shutil
 import socket
+import subprocess
+import tempfile
+from pathlib import Path
 
 import pytest
 from grading_support import worker_env  # noqa: F401  (a fixture)
@@ -174,3 +178,40 @@ def test_parallel_workers_have_their_own_users_so_a_fork_burst_starves_no_one():
         assert other.status == "ok" and other.value["v"] == 5
         uids = (a.slot.uid, b.slot.uid)
     assert not [p for p in _proc_entries() if p[3] in uids]
+
+
+@pytest.mark.skipif(not is_root() or shutil.which("setpriv") is None,
+                    reason="needs root to become an ordinary user")
+def test_an_ordinary_user_can_grade_too_and_nothing_is_left_running():
+    """Without root: same limits, same user; leftovers are found by session and parent."""
+    from grading_support import FIXTURES, assert_gradescope
+
+    import bard_lab
+    from bard_lab.grading.sandbox import worker_python
+
+    python = worker_python()
+    work = Path(tempfile.mkdtemp(prefix="bard-unpriv-"))
+    try:
+        shutil.copytree(Path(bard_lab.__file__).parent, work / "kit" / "bard_lab",
+                        ignore=shutil.ignore_patterns("__pycache__"))
+        shutil.copy(FIXTURES / "hostile_fork.py", work / "fork.py")
+        os.chmod(work, 0o777)
+        for path in work.rglob("*"):
+            os.chmod(path, 0o777 if path.is_dir() else 0o666)
+        before = {p[0] for p in _proc_entries() if p[3] == 65534}
+        done = subprocess.run(
+            ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", python,
+             "-m", "bard_lab.grading", "grade", str(work / "fork.py"), "--results",
+             str(work / "results.json"), "--exercise", "plan_next", "--exercise",
+             "ring_distance"],
+            env={"PATH": "/usr/bin:/bin", "HOME": str(work), "PYTHONPATH": str(work / "kit"),
+                 "BARD_LAB_WORKER_PYTHON": python},
+            cwd=work, capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr
+        r = assert_gradescope(work / "results.json")
+        ring = [t for t in r["tests"] if t["name"].startswith("ring_distance")]
+        assert ring and sum(t["score"] for t in ring) == 20
+        left = {p[0] for p in _proc_entries() if p[3] == 65534} - before
+        assert not left
+    finally:
+        shutil.rmtree(work, ignore_errors=True)

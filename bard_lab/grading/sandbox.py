@@ -24,6 +24,7 @@ import json
 import os
 import pickle
 import pwd
+import secrets
 import selectors
 import shutil
 import signal
@@ -145,7 +146,11 @@ class Slot:
 
 
 def _proc_entries() -> list[tuple[int, int, int, int]]:
-    """(pid, ppid, sid, uid) of every live process (Linux /proc; zombies left out)."""
+    """(pid, ppid, sid, real uid) of every live process (Linux /proc; zombies left out).
+
+    The uid comes from ``status``: a process that changed its uid is not "dumpable", so its
+    /proc folder belongs to root whatever its uid.
+    """
     out = []
     for name in os.listdir("/proc"):
         if not name.isdigit():
@@ -153,12 +158,18 @@ def _proc_entries() -> list[tuple[int, int, int, int]]:
         try:
             with open(f"/proc/{name}/stat", "rb") as f:
                 stat = f.read().decode(errors="replace")
-            uid = os.stat(f"/proc/{name}").st_uid
+            with open(f"/proc/{name}/status", "rb") as f:
+                status = f.read().decode(errors="replace")
         except OSError:
             continue
         rest = stat.rsplit(")", 1)[-1].split()
         if rest[0] in ("Z", "X"):
             continue
+        uid = -1
+        for line in status.splitlines():
+            if line.startswith("Uid:"):
+                uid = int(line.split()[1])
+                break
         out.append((int(name), int(rest[1]), int(rest[3]), uid))
     return out
 
@@ -182,27 +193,50 @@ def kill_uid(uid: int) -> int:
     return killed
 
 
-def kill_tree(root_pid: int) -> None:
-    """SIGKILL the worker's session and every descendant of ``root_pid`` (non-root cleanup)."""
-    for _ in range(20):
+def _has_token(pid: int, token: bytes) -> bool:
+    try:
+        with open(f"/proc/{pid}/environ", "rb") as f:
+            return token in f.read()
+    except OSError:
+        return False
+
+
+def kill_tree(root_pid: int, token: str = "") -> None:
+    """SIGKILL the worker and everything it started (cleanup without root).
+
+    The family is every descendant of ``root_pid`` (by parent), every process of its session,
+    and every process whose environment carries the worker's ``token`` (which also finds a
+    double-forked daemon that init adopted). Members are stopped (SIGSTOP) while the family is
+    still being found, so none can fork more, then all are killed.
+    """
+    mark = f"BARD_LAB_WORKER_TOKEN={token}".encode() if token else b""
+    family = {root_pid}
+    for _ in range(50):
         entries = _proc_entries()
-        family = {root_pid}
+        found = set(family)
         grew = True
         while grew:
             grew = False
             for pid, ppid, sid, _uid in entries:
-                if pid not in family and (ppid in family or sid == root_pid):
-                    family.add(pid)
+                if pid not in found and (ppid in found or sid == root_pid
+                                         or (mark and _has_token(pid, mark))):
+                    found.add(pid)
                     grew = True
-        alive = [pid for pid, *_ in entries if pid in family]
-        if not alive:
-            return
-        for pid in alive:
+        alive = {pid for pid, *_ in entries}
+        new = (found - family) & alive
+        family = found & alive
+        for pid in family:
             try:
-                os.kill(pid, signal.SIGKILL)
+                os.kill(pid, signal.SIGSTOP)
             except OSError:
                 pass
-        time.sleep(0.002)
+        if not new:
+            break
+    for pid in family:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
 
 
 def _count_my_processes() -> int:
@@ -227,6 +261,7 @@ class Sandbox:
         self._proc: Any = None
         self._call_id = 0
         self._cwd: str | None = None
+        self._token = ""
 
     # -- lifetime --
     def __enter__(self) -> Sandbox:
@@ -244,6 +279,7 @@ class Sandbox:
         import subprocess
 
         self.starts += 1
+        self._token = secrets.token_hex(12)
         self._cwd = tempfile.mkdtemp(prefix="bard-grade-")
         if is_root():
             os.chown(self._cwd, self.slot.uid, self.slot.gid)
@@ -260,6 +296,7 @@ class Sandbox:
             "PATH": "/usr/local/bin:/usr/bin:/bin", "HOME": self._cwd, "TMPDIR": self._cwd,
             "LANG": "C.UTF-8", "MPLBACKEND": "Agg", "MPLCONFIGDIR": self._cwd,
             "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+            "BARD_LAB_WORKER_TOKEN": self._token,
         }
         try:
             self._proc = subprocess.Popen(
@@ -284,12 +321,13 @@ class Sandbox:
         proc, self._proc = self._proc, None
         if proc is None:
             return
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)  # the worker and its process group
-        except OSError:
-            pass
-        if not is_root():
-            kill_tree(proc.pid)  # before the wait: descendants are still linked to it
+        if is_root():
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)  # the worker and its process group
+            except OSError:
+                pass
+        else:
+            kill_tree(proc.pid, self._token)  # first: its children are still linked to it
         try:
             proc.wait(timeout=5)
         except Exception:  # pragma: no cover - a process that survives SIGKILL
