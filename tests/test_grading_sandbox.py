@@ -177,6 +177,8 @@ def test_parallel_workers_have_their_own_users_so_a_fork_burst_starves_no_one():
         other = b.call("burst", ("n",), (5,))
         assert other.status == "ok" and other.value["v"] == 5
         uids = (a.slot.uid, b.slot.uid)
+        running = [p for p in _proc_entries() if p[3] in uids]
+        assert len(running) >= hog.value["v"] + 5  # the check below can see them
     assert not [p for p in _proc_entries() if p[3] in uids]
 
 
