@@ -30,6 +30,9 @@ SIDE = {"cw": "right", "ccw": "left"}
 
 Planner = Callable[[int, str, dict, list], Any]
 
+#: A corner counted in the simulator is right if the robot turned within this of its point.
+CORNER_CHECK_MM = 100.0
+
 
 class MissionError(BardLabError):
     """The mission could not go on. ``expected`` and ``seen`` say what went wrong."""
@@ -247,19 +250,26 @@ class Mission:
 
     def check_truth(self, node: Node, sighting: Sighting) -> None:
         """In the simulator, the place counted must be the one the ground truth showed
-        beside the robot while it crossed the opening (or turned the corner). An outside
-        corner may also show only open floor ("none"): the simulator names the corner only
-        within IR range of its point, but any other place's name is a miscount."""
+        beside the robot while it crossed the opening (or turned the corner). The simulator
+        names a corner only within IR range of its point, so a corner also counts when the
+        robot has just turned within ``CORNER_CHECK_MM`` of that point."""
         where = f"after {self.map.me} going {self.heading}"
         label = f"{'door' if node.kind == 'office' else 'corner'}:{node.name}"
-        places = {t for t in sighting.truth if ":" in t}
-        corner_ok = node.kind == "corner" and not places and "none" in sighting.truth
-        if sighting.truth and label not in sighting.truth and not corner_ok:
+        if sighting.truth and label not in sighting.truth and not self.near_corner(node):
             raise MissionError(
                 f"counted {node} {where}, but the simulator shows {sorted(sighting.truth)} "
                 "beside the robot there",
                 expected=label, seen=", ".join(sorted(sighting.truth)),
             )
+
+    def near_corner(self, node: Node) -> bool:
+        """True if ``node`` is a corner of the world whose point the simulated robot is near."""
+        truth, world = getattr(self.robot, "truth", None), self.log.world
+        if node.kind != "corner" or truth is None or not hasattr(world, "place"):
+            return False
+        t = truth()
+        x_mm, y_mm = world.place(node.name).at
+        return math.hypot(t.x_mm - x_mm, t.y_mm - y_mm) <= CORNER_CHECK_MM
 
     def check_in_office(self, office: int) -> None:
         truth = getattr(self.robot, "truth", None)
@@ -459,7 +469,8 @@ class DriveParams:
     near_counts: int = 600           # 45-degree reading: nose closing in, aim away
     units_per_deg: float = 0.5       # heading error -> steering (speed units per degree)
     learn_mm: float = 60.0          # the wall's direction: mean heading over this distance
-    learn_band_counts: int = 1000     # ... of following within this of the target reading
+    learn_min_counts: int = 0        # ... of following with the side reading in this range
+    learn_max_counts: int = 1024
     max_turn_units: int = 3
     front_counts: int = 450          # a wall ahead (an inside corner, or the corridor's end)
     sample_mm: float = 6.0
@@ -478,6 +489,8 @@ class DriveParams:
     inside_back_mm: float = 40.0     # an inside corner found where the side wall ends: back up
     enter_mm: float = 100.0          # from the corridor into an office (stops at a wall)
     office_wall_counts: int = 600
+    seek_retries: int = 2            # not found: turn ``seek_turn_deg`` towards it, try again
+    seek_turn_deg: float = 12.0
     seek_mm: float = 150.0           # furthest to drive looking for a wall
     lost_mm: float = 200.0           # following with no wall in view this far: lost
 
@@ -579,7 +592,7 @@ class BehaviourDriver:
                 first, fed_mm = False, now_mm
                 if detector.update(reading):
                     return "opening"
-            if abs(reading - p.target_counts) <= p.learn_band_counts:
+            if p.learn_min_counts <= reading < p.learn_max_counts:
                 # the odometry heading drifts (the wheels slip): re-learn where the wall runs
                 # as the average heading over the last ``learn_mm`` of following, while the
                 # wall is near the set-point (so the robot is running along it)
@@ -640,6 +653,12 @@ class BehaviourDriver:
                 return self._measure(side, kind, deadline_s)
         why, _ = self._straight(side, deadline_s, p.seek_mm, "looking for the wall",
                                 towards_deg=p.seek_angle_deg)
+        for _ in range(p.seek_retries):  # the paper's FindWall: turn towards it, go on
+            if why != "far":
+                break
+            self.wall_deg += -p.seek_turn_deg if side == "right" else p.seek_turn_deg
+            why, _ = self._straight(side, deadline_s, p.seek_mm, "looking for the wall",
+                                    towards_deg=p.seek_angle_deg)
         if why == "far":
             raise MissionError(f"lost the wall on the {side}: not seen within {p.seek_mm:g} mm",
                                expected=f"the block wall on the {side}", seen="no wall")

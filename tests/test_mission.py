@@ -310,25 +310,13 @@ def test_make_bag():
     assert make_bag({102: 1, 103: 0}, R4) == Counter({102: 1})
 
 
-def test_outside_corner_seen_as_open_floor_counts_but_another_place_does_not():
-    class OpenFloor(FakeDriver):
-        def find_place(self, side, node, deadline_s):
-            sighting = super().find_place(side, node, deadline_s)
-            if sighting.kind == "corner":
-                return Sighting("corner", 200.0, frozenset({"none", "wall"}))
-            return sighting
-
-    world = FakeWorld(BARD)
-    robot = FakeRobot(world)
-    log = deliver(robot, [103], 101, "cw", driver=OpenFloor(robot, BARD, 101, "cw"))
-    assert log.places == ["A", "102", "B", "103"]
-
+def test_a_place_the_truth_shows_as_another_is_a_miscount():
     class WrongPlace(FakeDriver):
         def find_place(self, side, node, deadline_s):
             sighting = super().find_place(side, node, deadline_s)
             return Sighting(sighting.kind, sighting.gap_mm, frozenset({"none", "door:104"}))
 
-    robot = FakeRobot(world)
+    robot = FakeRobot(FakeWorld(BARD))
     with pytest.raises(MissionError, match="counted corner A"):
         deliver(robot, [103], 101, "cw", driver=WrongPlace(robot, BARD, 101, "cw"))
 
