@@ -147,6 +147,16 @@ def ray_distances(rays_world: np.ndarray, lines: np.ndarray, half_len: np.ndarra
     return -np.where(hit, neg_t, -np.inf).max(axis=1)
 
 
+def ray_distances_unbounded(rays_world: np.ndarray, lines: np.ndarray) -> np.ndarray:
+    """As :func:`ray_distances` for walls taken as infinite lines (``lines`` (3, W), normal
+    rows only): exact where no wall end is within the rays' reach."""
+    n_rays = rays_world.shape[0] // 2
+    g = rays_world @ lines
+    with np.errstate(divide="ignore", invalid="ignore"):
+        neg_t = g[:n_rays] / g[n_rays:]
+    return -np.where(neg_t < 0.0, neg_t, -np.inf).max(axis=1)
+
+
 class IRModel:
     """Proximity and ambient readings for a robot in ``world``.
 
@@ -184,7 +194,7 @@ class IRModel:
             w[i * k:(i + 1) * k, i] = np.asarray(cal.ray_weights) * gain[i]
         self._weights = w
         self._ambient = amb
-        self._noise_block = np.zeros((0, khepera.SENSOR_COUNT))
+        self._noise_block: list[list[float]] = []
         self._noise_i = 0
         self._zero = [0] * khepera.SENSOR_COUNT
         # reach of a ray from the robot centre where the response is still above 0.5 count
@@ -219,14 +229,27 @@ class IRModel:
         dy = py[:, None] - ay[None, :]
         s = np.clip((dx * ex + dy * ey) / (ex * ex + ey * ey), 0.0, 1.0)
         dist = np.hypot(dx - s * ex, dy - s * ey)
-        near = dist <= self.reach_mm + _CELL_MM * math.sqrt(0.5) + 1.0
-        cache: dict[bytes, tuple[np.ndarray, np.ndarray] | None] = {}
-        cells: list[tuple[np.ndarray, np.ndarray] | None] = []
-        for row in near:
-            key = row.tobytes()
+        reach = self.reach_mm + _CELL_MM * math.sqrt(0.5) + 1.0
+        near = dist <= reach
+        # a cell whose nearby walls all have both ends out of reach: every hit that matters
+        # lies inside its segment, so the walls can be treated as infinite lines
+        end_a = np.hypot(px[:, None] - ax[None, :], py[:, None] - ay[None, :])
+        end_b = np.hypot(px[:, None] - ax[None, :] - ex[None, :],
+                         py[:, None] - ay[None, :] - ey[None, :])
+        ends_near = near & ((end_a <= reach) | (end_b <= reach))
+        cache: dict[bytes, tuple | None] = {}
+        cells: list[tuple | None] = []
+        for row, ends in zip(near, ends_near.any(axis=1), strict=True):
+            key = row.tobytes() + (b"e" if ends else b"-")
             if key not in cache:
                 idx = np.flatnonzero(row)
-                cache[key] = (wall_lines(walls[idx]), half[idx]) if idx.size else None
+                if not idx.size:
+                    cache[key] = None
+                elif ends:
+                    cache[key] = (wall_lines(walls[idx]), half[idx])
+                else:
+                    cache[key] = (np.ascontiguousarray(wall_lines(walls[idx])[:, :idx.size]),
+                                  None)
             cells.append(cache[key])
         self._cells = cells
 
@@ -237,9 +260,10 @@ class IRModel:
             return self._cells[i * self._gny + j]
         return self._all
 
-    def _next_noise(self) -> np.ndarray:
+    def _next_noise(self) -> list[float]:
         if self._noise_i >= len(self._noise_block):
-            self._noise_block = self._rng.standard_normal((_NOISE_BLOCK, khepera.SENSOR_COUNT))
+            self._noise_block = self._rng.standard_normal(
+                (_NOISE_BLOCK, khepera.SENSOR_COUNT)).tolist()
             self._noise_i = 0
         row = self._noise_block[self._noise_i]
         self._noise_i += 1
@@ -250,7 +274,13 @@ class IRModel:
         c, s = math.cos(theta_rad), math.sin(theta_rad)
         # robot frame -> world frame, applied to the homogeneous ray rows
         to_world = np.array(((c, s, 0.0), (-s, c, 0.0), (x_mm, y_mm, 1.0)))
-        d = ray_distances(self._rays_local @ to_world, cand[0], cand[1])
+        lines, half = cand
+        if half is None:
+            d = ray_distances_unbounded(self._rays_local @ to_world, lines)
+        else:
+            d = ray_distances(self._rays_local @ to_world, lines, half)
+        # beyond 500 mm every ray's response is 0 to double precision; clamp (no overflow)
+        d = np.minimum(d, 500.0)
         return (1.0 / (1.0 + np.exp(d * self._inv_width - self._d50_scaled))) @ self._weights
 
     def expected(self, x_mm: float, y_mm: float, theta_rad: float) -> np.ndarray:
@@ -266,18 +296,20 @@ class IRModel:
         if cand is None:
             if not self.noise:
                 return list(self._zero)
-            value = np.zeros(khepera.SENSOR_COUNT)
+            values = [0.0] * khepera.SENSOR_COUNT
         else:
-            value = self._response(cand, x_mm, y_mm, theta_rad)
+            values = self._response(cand, x_mm, y_mm, theta_rad).tolist()
+        top = khepera.SENSOR_MAX
         if self.noise:
-            value = value + (self.cal.noise_sd_counts + self.cal.noise_rel * value) * \
-                self._next_noise()
-        value = np.minimum(np.maximum(value, 0.0), float(khepera.SENSOR_MAX))
-        return (value + 0.5).astype(int).tolist()
+            sd, rel = self.cal.noise_sd_counts, self.cal.noise_rel
+            values = [v + (sd + rel * v) * n for v, n in zip(values, self._next_noise(),
+                                                             strict=True)]
+        # round half up, then clip to 0..1023 (int() truncates toward zero)
+        return [0 if v < 0.0 else top if v >= top else int(v + 0.5) for v in values]
 
     def ambient(self) -> list[int]:
         """The 8 ambient readings (ints, about 500 in the dark)."""
         value = self._ambient
         if self.noise:
-            value = value + AMBIENT_NOISE_SD * self._next_noise()
+            value = value + AMBIENT_NOISE_SD * np.asarray(self._next_noise())
         return np.rint(np.clip(value, 0.0, khepera.SENSOR_MAX)).astype(int).tolist()

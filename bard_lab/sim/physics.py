@@ -242,15 +242,16 @@ class Body:
         free = self._free_mm
         dl = dr = 0.0
         cos, sin = math.cos, math.sin
+        buf, i = self._noise, self._noise_i
+        sd = SPEED_NOISE_SD
         for _ in range(n):
             if noise:
-                buf, i = self._noise, self._noise_i
                 if i + 2 > len(buf):
                     buf = self._noise = self._rng.standard_normal(_NOISE_BLOCK).tolist()
                     i = 0
-                el = cl * (1.0 + SPEED_NOISE_SD * buf[i])
-                er = cr * (1.0 + SPEED_NOISE_SD * buf[i + 1])
-                self._noise_i = i + 2
+                el = cl * (1.0 + sd * buf[i])
+                er = cr * (1.0 + sd * buf[i + 1])
+                i += 2
             else:
                 el, er = cl, cr
             gl, gr = el * gain_l, er * gain_r
@@ -291,6 +292,7 @@ class Body:
         self._pulses_left, self._pulses_right = pl, pr
         self._last_dl_pulses, self._last_dr_pulses = dl, dr
         self._free_mm = free
+        self._noise_i = i
         self.steps = steps
 
 
