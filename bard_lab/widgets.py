@@ -378,7 +378,7 @@ class ReplayViewer(widgets.VBox):
         if not trajectory:
             raise ValueError("this run has no trajectory to replay (only simulator runs "
                              "record one); print the event log instead: print(log)")
-        self.log = log
+        self.mission_log = log
         self.trajectory = trajectory
         self.width_in = width_in
         last = len(trajectory) - 1
@@ -406,10 +406,10 @@ class ReplayViewer(widgets.VBox):
         t_s, x, y = self.trajectory[i][:3]
         xs = [p[1] for p in self.trajectory[: i + 1]]
         ys = [p[2] for p in self.trajectory[: i + 1]]
-        done = [e for e in self.log.events if e.t_s <= t_s]
+        done = [e for e in self.mission_log.events if e.t_s <= t_s]
         delivered = [e for e in done if e.kind == "deliver" and e.xy_mm is not None]
         fig, ax = _figure(self.width_in, self.width_in * 0.85)
-        plot_world(self.log.world, xs, ys, markers=[e.xy_mm[:2] for e in delivered],
+        plot_world(self.mission_log.world, xs, ys, markers=[e.xy_mm[:2] for e in delivered],
                    title=f"t = {t_s:.1f} s: {len(delivered)} deliveries", ax=ax)
         ax.plot([x], [y], "o", color="tab:purple", ms=10, label="robot")
         fig.tight_layout()

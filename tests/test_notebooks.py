@@ -1,0 +1,151 @@
+"""The lab notebooks: committed clean, run headless (nbclient), checks pass / report not done.
+
+Every instructor notebook runs top to bottom on the simulator in quick mode
+(``BARD_LAB_QUICK=1``) with no error output, and every visible check in it passes; every
+student copy (``bard_lab.assign``) runs top to bottom too, its checks reporting the
+exercises as not done yet.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import nbformat
+import pytest
+from nbclient import NotebookClient
+
+from bard_lab.assign import (
+    assign,
+    find_instructor_notebooks,
+    make_student_notebook,
+    strip_solutions,
+)
+from bard_lab.grading import EXERCISE_NAMES
+
+NOTEBOOKS = find_instructor_notebooks()
+NAMES = [p.name for p in NOTEBOOKS]
+EXPECTED = ["01_krobot.ipynb", "02_logging.ipynb", "03_door_detection.ipynb",
+            "04_topomap.ipynb", "05_planner.ipynb", "06_mission.ipynb"]
+CHECK_CALL = re.compile(r"^\s*check\(", re.M)
+FALLBACK_CALL = re.compile(r"mine_or_reference\(")
+
+
+def _execute(path: Path, cwd: Path) -> nbformat.NotebookNode:
+    nb = nbformat.read(path, as_version=4)
+    os.environ["BARD_LAB_QUICK"] = "1"
+    os.environ.setdefault("MPLBACKEND", "module://matplotlib_inline.backend_inline")
+    client = NotebookClient(nb, timeout=120, kernel_name="python3",
+                            resources={"metadata": {"path": str(cwd)}})
+    client.execute()
+    return nb
+
+
+def _text(output: dict) -> str:
+    if output.get("output_type") == "stream":
+        return output.get("text", "")
+    data = output.get("data", {})
+    return "\n".join(str(data.get(k, "")) for k in ("text/plain", "text/html"))
+
+
+def _errors(nb: nbformat.NotebookNode) -> list[str]:
+    problems = []
+    for index, cell in enumerate(nb.cells):
+        for out in cell.get("outputs", []):
+            if out.get("output_type") == "error":
+                problems.append(f"cell {index + 1}: {out.get('ename')}: {out.get('evalue')}")
+            elif out.get("output_type") == "stream" and out.get("name") == "stderr":
+                text = out.get("text", "")
+                if "Traceback" in text or "Error" in text:
+                    problems.append(f"cell {index + 1} stderr: {text[:300]}")
+    return problems
+
+
+def _outputs_of(nb: nbformat.NotebookNode, pattern: re.Pattern) -> list[str]:
+    """The text shown by each code cell whose source matches ``pattern``."""
+    shown = []
+    for cell in nb.cells:
+        if cell.cell_type == "code" and pattern.search(cell.source):
+            shown.append("\n".join(_text(o) for o in cell.get("outputs", [])))
+    return shown
+
+
+def _check_outputs(nb: nbformat.NotebookNode) -> list[str]:
+    return _outputs_of(nb, CHECK_CALL)
+
+
+def test_all_six_notebooks_exist():
+    assert NAMES == EXPECTED
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=NAMES)
+def test_committed_clean_with_kernelspec_intro_and_challenge(path):
+    nb = nbformat.read(path, as_version=4)
+    nbformat.validate(nb)
+    assert nb.metadata.get("kernelspec", {}).get("name") == "python3"
+    for index, cell in enumerate(nb.cells):
+        if cell.cell_type == "code":
+            assert cell.outputs == [], f"cell {index + 1} has outputs: commit without them"
+            assert cell.execution_count is None, f"cell {index + 1} has an execution count"
+    first, last = nb.cells[0], nb.cells[-1]
+    assert first.cell_type == "markdown" and "minutes" in first.source
+    assert "You will learn" in first.source or "you will learn" in first.source
+    assert last.cell_type == "markdown" and "Challenge" in last.source
+    # thin over the package: no long code cells (a solution is the student's code: not counted)
+    for index, cell in enumerate(nb.cells):
+        if cell.cell_type == "code":
+            kit_lines = strip_solutions(cell.source)[0].splitlines()
+            assert len(kit_lines) <= 25, f"cell {index + 1} is too long"
+    assert any('ROBOT = "sim"' in c.source for c in nb.cells if c.cell_type == "code") or \
+        path.name in ("04_topomap.ipynb", "05_planner.ipynb")
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=NAMES)
+def test_instructor_notebook_runs_and_its_checks_pass(path, tmp_path):
+    nb = _execute(path, tmp_path)  # files a notebook writes (a recorded trace) land in tmp
+    assert _errors(nb) == []
+    checks = _check_outputs(nb)
+    for shown in checks:
+        assert "visible tests passed" in shown.lower(), shown[:500]
+        assert "not done" not in shown.lower()
+    for shown in _outputs_of(nb, FALLBACK_CALL):  # later cells use the notebook's own work
+        assert "your own" in shown.lower() and "not done" not in shown.lower(), shown[:500]
+
+
+@pytest.fixture(scope="module")
+def student_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("student")
+    assign(out)
+    return out
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_student_copy_runs_and_reports_not_done(name, student_dir):
+    path = student_dir / name
+    nb = _execute(path, student_dir)
+    assert _errors(nb) == []
+    for shown in _check_outputs(nb):
+        assert "not done yet" in shown.lower(), shown[:500]
+    for shown in _outputs_of(nb, FALLBACK_CALL):  # and say plainly they use the reference
+        assert "not done yet, so this cell" in shown and "reference" in shown, shown[:500]
+
+
+EXPECTED_EXERCISES = {
+    "01_krobot.ipynb": ["find_wall"], "03_door_detection.ipynb": ["detect_openings"],
+    "04_topomap.ipynb": ["ring_distance"], "05_planner.ipynb": ["plan_next", "plan_route"],
+    "06_mission.ipynb": ["plan_next"],
+}
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=NAMES)
+def test_each_exercise_is_stubbed_and_graded_ones_are_checked(path):
+    nb = nbformat.read(path, as_version=4)
+    _, exercises = make_student_notebook(nb, path.name)
+    names = [e.name for e in exercises]
+    assert names == EXPECTED_EXERCISES.get(path.name, [])
+    checked = re.findall(r'^check\("(\w+)", (\w+)\)', "\n".join(
+        c.source for c in nb.cells if c.cell_type == "code"), re.M)
+    graded = [n for n in names if n in EXERCISE_NAMES]
+    assert [name for name, _ in checked] == graded
+    assert all(name == fn for name, fn in checked)
