@@ -79,3 +79,55 @@ def test_bad_input_is_refused(runs, options, error):
         runs = {"hand": LabelledRun(READINGS, DISTANCE, TRUTH)}
     with pytest.raises(error):
         ThresholdTuner(runs, **options)
+
+
+# ---- live tuner and replay, on the simulator ---------------------------------------------
+def test_live_tuner_drives_place_by_place_with_the_sliders_values():
+    import bard_lab
+    from bard_lab.widgets import LiveTuner
+
+    with bard_lab.connect("sim", seed=0, start=(101, "cw")) as robot:
+        live = LiveTuner(robot, side="right")
+        empty = live.image.value
+        live.threshold.value = 180
+        live.too_close.value = 700
+        params = live.current_params()
+        assert (params.opening_threshold_counts, params.too_close_counts) == (180.0, 700)
+        t0 = robot.time
+        live.drive(places=2)
+        assert live.stretches == 2 or live.problem  # a failed stretch says why
+        assert robot.time > t0 and len(live.samples) > 0
+        assert len(live.places) >= 1
+        assert robot.wheel_speeds() == (0, 0)  # stopped between stretches
+        assert re.search(r"id='bard-live-places'>\d+<", live.status.value)
+        assert live.image.value != empty
+        # the band cannot be turned inside out
+        live.too_far.value = 800
+        assert live.too_far.value < live.too_close.value
+        with pytest.raises(ValueError):
+            live.drive(places=0)
+    with pytest.raises(ValueError):
+        LiveTuner(robot, side="up")
+
+
+def test_replay_viewer_scrubs_through_a_run():
+    from types import SimpleNamespace
+
+    from bard_lab.mission import Event
+    from bard_lab.sim import World
+    from bard_lab.widgets import ReplayViewer
+
+    trajectory = [(0.5 * i, 200.0 + 10 * i, 697.0) for i in range(40)]
+    events = [Event(0.0, "start", "101", "at office 101 facing cw"),
+              Event(5.0, "deliver", "102", "1 message for 102", office=102, mail={102: 1},
+                    xy_mm=(250.0, 697.0)),
+              Event(15.0, "done", "102", "all mail delivered")]
+    log = SimpleNamespace(events=events, trajectory_mm=trajectory, world=World.load("bard"))
+    viewer = ReplayViewer(log, frames=10)
+    assert "all mail delivered" in viewer.events.value  # starts at the end of the run
+    end_png = viewer.image.value
+    viewer.time.value = 4  # t = 2 s: before the delivery
+    assert "start" in viewer.events.value and "1 message" not in viewer.events.value
+    assert viewer.image.value != end_png
+    with pytest.raises(ValueError, match="no trajectory"):
+        ReplayViewer(SimpleNamespace(events=events, trajectory_mm=[], world=None))
