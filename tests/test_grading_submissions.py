@@ -272,3 +272,12 @@ def test_a_slow_submission_stops_at_the_exercise_time_budget(tmp_path):
     assert r["execution_time"] < 5
     outputs = "\n".join(t["output"] for t in r["tests"])
     assert "took more than their total time budget" in outputs
+
+
+def test_shrinking_a_slow_functions_failures_is_bounded_in_time(tmp_path):
+    path = tmp_path / "slow_wrong.py"
+    path.write_text("import time\n\n\ndef ring_distance(here, dest, ring):\n"
+                    "    time.sleep(0.01)\n    return 1, 1\n")
+    r = grade(path, exercises=("ring_distance",), limits=Limits(shrink_s=0.3))
+    assert r["score"] < 20 and r["execution_time"] < 2 + 5 * 0.3 + 2
+    assert "Smallest failing case found" in r["tests"][1]["output"]

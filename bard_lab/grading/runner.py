@@ -32,7 +32,7 @@ from .exercises import EXERCISES
 from .extract import Extracted, SubmissionError, extract
 from .judge import Verdict, judge, situation
 from .sandbox import CallResult, Limits, Sandbox
-from .shrink import shrink
+from .shrink import StopShrinking, shrink
 
 MAX_MESSAGES = 2
 
@@ -137,8 +137,8 @@ def _grade_exercise(box: Sandbox, name: str, bank: list[Case], limits: Limits,
         if g.first_failure is None:
             g.first_failure = case
             g.messages.append(verdict.message)
-    if timeouts or crashes or shrink_budget <= 0:
-        return
+    if timeouts or crashes or shrink_budget <= 0 or stop is not None:
+        return  # no time to spend on counterexamples
     for g in groups.values():
         case = g.first_failure
         if case is None or g.counts.get("not_done"):
@@ -146,9 +146,11 @@ def _grade_exercise(box: Sandbox, name: str, bank: list[Case], limits: Limits,
 
         def fails(candidate: Case) -> bool:
             outcome: CallResult = box.call(name, ex.params, candidate.args)
+            if outcome.status in ("timeout", "crash"):
+                raise StopShrinking  # never spend restarts on a counterexample
             return judge(candidate, outcome).status == "failed"
 
-        small = shrink(case, fails, budget=shrink_budget)
+        small = shrink(case, fails, budget=shrink_budget, seconds=limits.shrink_s)
         if small is not case:
             verdict = judge(small, box.call(name, ex.params, small.args))
             if verdict.status == "failed":

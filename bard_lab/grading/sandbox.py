@@ -62,6 +62,7 @@ class Limits:
     max_timeouts: int = 3
     max_crashes: int = 5  # crashes and MemoryErrors in one exercise
     exercise_s: float = 20.0  # wall time for all of one exercise's cases
+    shrink_s: float = 2.0  # wall time for shrinking one test group's failure
 
 
 @dataclass

@@ -18,6 +18,7 @@ Example:
 
 from __future__ import annotations
 
+import time
 from collections import Counter
 from collections.abc import Callable, Iterator
 
@@ -118,30 +119,43 @@ def _candidate(case: Case, args: tuple) -> Case | None:
     return new
 
 
-def shrink(case: Case, fails: Callable[[Case], bool], budget: int = 60) -> Case:
+class StopShrinking(Exception):
+    """Raised by a ``fails`` callback to end the search (a timeout, say): keep what we have."""
+
+
+def shrink(case: Case, fails: Callable[[Case], bool], budget: int = 60,
+           seconds: float | None = None) -> Case:
     """The smallest variant of ``case`` found for which ``fails`` is still true.
 
     ``fails`` runs the student's function on a candidate and says whether it still fails;
-    at most ``budget`` candidates are tried.
+    at most ``budget`` candidates are tried, for at most ``seconds`` of wall time.
     """
+    deadline = None if seconds is None else time.monotonic() + seconds
+
+    def out_of_time() -> bool:
+        return deadline is not None and time.monotonic() > deadline
+
     calls = 0
     current = case
     improved = True
-    while improved and calls < budget:
-        improved = False
-        for args in _variants(current):
-            if calls >= budget:
-                break
-            candidate = _candidate(current, args)
-            if candidate is None:
-                continue
-            calls += 1
-            if fails(candidate):
-                current, improved = candidate, True
-                break
-    renamed = _rename(current)
-    if renamed is not None and calls < budget:
-        candidate = _candidate(current, renamed)
-        if candidate is not None and fails(candidate):
-            current = candidate
+    try:
+        while improved and calls < budget and not out_of_time():
+            improved = False
+            for args in _variants(current):
+                if calls >= budget or out_of_time():
+                    break
+                candidate = _candidate(current, args)
+                if candidate is None:
+                    continue
+                calls += 1
+                if fails(candidate):
+                    current, improved = candidate, True
+                    break
+        renamed = _rename(current)
+        if renamed is not None and calls < budget and not out_of_time():
+            candidate = _candidate(current, renamed)
+            if candidate is not None and fails(candidate):
+                current = candidate
+    except StopShrinking:
+        pass
     return current

@@ -41,10 +41,11 @@ from .cases import VISIBLE_SEED, Case, generate_cases, named_cases
 from .exercises import exercise
 from .judge import Verdict, judge
 from .sandbox import CallResult
-from .shrink import shrink
+from .shrink import StopShrinking, shrink
 from .worker import describe, same
 
 TIME_LIMIT_S = 1.0
+SHRINK_S = 3.0  # at most this long shrinking one failure
 HIDDEN_NOTE = "visible tests passed; hidden tests run when graded"
 
 
@@ -176,9 +177,11 @@ def check_report(name: str, fn: Callable[..., Any], time_limit_s: float = TIME_L
         if random and verdict.status == "failed":
             def fails(candidate: Case) -> bool:
                 result = call_with_limit(fn, candidate, ex.params, time_limit_s)
+                if result.status == "timeout":
+                    raise StopShrinking
                 return judge(candidate, result).status == "failed"
 
-            small = shrink(case, fails, budget=80)
+            small = shrink(case, fails, budget=80, seconds=SHRINK_S)
             if small is not case:
                 verdict = judge(small, call_with_limit(fn, small, ex.params, time_limit_s))
                 verdict = Verdict(verdict.status, "Smallest failing case found:\n"
