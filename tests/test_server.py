@@ -196,6 +196,16 @@ def test_engine_survives_seeded_random_lines(eng):
     ask(eng, "D,0,0")
 
 
+def test_an_internal_error_is_answered_and_reported(eng, capsys):
+    def broken() -> tuple:
+        raise ZeroDivisionError("bug")
+
+    eng._handlers["E"] = broken
+    assert ask(eng, "E") == "z,Protocol error\r\n"
+    assert "internal error answering b'E'" in capsys.readouterr().err
+    assert ask(eng, "B").startswith("b,")
+
+
 def test_engine_needs_a_linkless_simrobot():
     robot = SimRobot(seed=0, baud=9600)
     with pytest.raises(ValueError, match="baud=0"):

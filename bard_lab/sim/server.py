@@ -37,8 +37,10 @@ import math
 import os
 import select
 import socket
+import sys
 import threading
 import time
+import traceback
 import tty
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -210,11 +212,16 @@ class KheperaEngine:
             return self.profile.error_reply("unknown")
         except CommandError:
             return self.profile.error_reply("protocol")
-        self.advance()
-        reply = self._handlers[letter](*args)
-        if isinstance(reply, bytes):
-            return reply
-        return self.profile.encode_reply(letter, reply)
+        try:
+            self.advance()
+            reply = self._handlers[letter](*args)
+            if isinstance(reply, bytes):
+                return reply
+            return self.profile.encode_reply(letter, reply)
+        except Exception:  # noqa: BLE001 - a bug here must not take the lesson's robot down
+            print(f"virtual Khepera: internal error answering {line!r}:", file=sys.stderr)
+            traceback.print_exc(file=sys.stderr)
+            return self.profile.error_reply("protocol")
 
     def _counts(self) -> tuple[int, int]:
         left, right = self.robot.wheel_counts()
