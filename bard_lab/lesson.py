@@ -80,7 +80,8 @@ _PORT = re.compile(r"(/dev/\S+|socket://\S+|COM\d+)")
 class VirtualKhepera:
     """The virtual serial Khepera (``bard-lab serve --pty``) running in a subprocess.
 
-    ``port`` is the pseudo-terminal it listens on (read from the first line it prints);
+    ``port`` is the pseudo-terminal it listens on (read from the first line it prints; on
+    Windows, which has no pseudo-terminals, a ``socket://`` URL from ``serve --tcp 0``);
     :meth:`close` ends the subprocess. Use it as a context manager, or let
     :func:`open_robot` start one for ``ROBOT = "virtual"``.
 
@@ -91,7 +92,9 @@ class VirtualKhepera:
     """
 
     def __init__(self, *serve_args: str, timeout_s: float = 20.0) -> None:
-        cmd = [sys.executable, "-m", "bard_lab.cli", "serve", "--pty", *serve_args]
+        # Windows has no pseudo-terminals: serve on a free TCP port there instead
+        where = ["--pty"] if os.name != "nt" else ["--tcp", "0"]
+        cmd = [sys.executable, "-m", "bard_lab.cli", "serve", *where, *serve_args]
         self.command = cmd
         self.process = subprocess.Popen(
             cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
