@@ -474,16 +474,19 @@ class DriveParams:
     max_turn_units: int = 3
     front_counts: int = 450          # a wall ahead (an inside corner, or the corridor's end)
     sample_mm: float = 6.0
+    settle_mm: float = 15.0          # follow this far before looking for openings
     threshold_counts: float = 150.0
     rearm_counts: float = 200.0      # the side wall is back at this reading
     low_counts: int = 100            # an opening is confirmed when the side reading is below
     noise_gap_mm: float = 25.0       # an opening not confirmed within this is noise
     door_min_mm: float = 45.0        # a door's opening is at least this long ...
     door_max_mm: float = 110.0       # ... and at most this; longer ones are corners
+    door_slack: float = 1.35         # where the map has a door, allow this times door_max_mm
     corner_advance_mm: float = 45.0  # at an outside corner: from the confirmation to the turn
     seek_angle_deg: float = 8.0      # looking for the wall: aim this much towards it
     cross_angle_deg: float = 10.0    # crossing an opening: the same, to meet a door's far side
     clear_deg: float = 15.0          # a wall ahead at a door's far side: turn this much away
+    clear_retries: int = 2           # ... at most this many times before calling it a corner
     inside_stop_counts: int = 750    # at an inside corner, creep up until the front reads this
     creep_mm: float = 30.0           # ... or at most this far
     inside_back_mm: float = 40.0     # an inside corner found where the side wall ends: back up
@@ -577,7 +580,7 @@ class BehaviourDriver:
         is an opening too: the detector's previous reading was taken before the blip."""
         p = self.p
         detector = self.detector_class(p.threshold_counts, p.rearm_counts)
-        fed_mm = seen_mm = last_mm = self._odometer_mm()
+        fed_mm = seen_mm = last_mm = start_mm = self._odometer_mm()
         first = True
         while True:
             self._check_time(deadline_s, f"following the wall on the {side}")
@@ -586,9 +589,12 @@ class BehaviourDriver:
             if front >= p.front_counts:
                 self.robot.stop()
                 return "ahead"
-            if reading < p.low_counts and (resume or not first):
+            settled = resume or now_mm - start_mm >= p.settle_mm  # past a door's jamb
+            if reading < p.low_counts and (resume or (settled and not first)):
                 return "opening"  # a slow fall the detector missed, or still in an opening
-            if first or now_mm - fed_mm >= p.sample_mm:
+            if not settled:
+                pass
+            elif first or now_mm - fed_mm >= p.sample_mm:
                 first, fed_mm = False, now_mm
                 if detector.update(reading):
                     return "opening"
@@ -662,11 +668,18 @@ class BehaviourDriver:
         if why == "far":
             raise MissionError(f"lost the wall on the {side}: not seen within {p.seek_mm:g} mm",
                                expected=f"the block wall on the {side}", seen="no wall")
-        resume = False
+        resume, clearings = False, 0
         while True:
             self.labels = []
             if why == "ahead" or self._follow(side, deadline_s, resume) == "ahead":
-                return Sighting("corner", 0.0, frozenset(self.labels[-10:]))
+                if inside or clearings >= p.clear_retries:
+                    return Sighting("corner", 0.0, frozenset(self.labels[-10:]))
+                # the map has no inside corner here: a door's jamb or the corridor's far
+                # wall is ahead, so turn a little away from the wall side and go on
+                clearings, why, resume = clearings + 1, "", False
+                self.wall_deg += p.clear_deg if side == "right" else -p.clear_deg
+                self._turn_to(self.wall_deg)
+                continue
             if inside:  # the side wall may have ended where the map has an inside corner
                 why, self.confirmed_mm = self._straight(
                     side, deadline_s, p.noise_gap_mm, "checking an opening", until_low=True)
@@ -692,7 +705,8 @@ class BehaviourDriver:
             return None
         self.confirmed_mm = gap_mm
         if why == "low":
-            why, more_mm = self._straight(side, deadline_s, p.door_max_mm - gap_mm,
+            longest_mm = p.door_max_mm * (p.door_slack if kind == "office" else 1.0)
+            why, more_mm = self._straight(side, deadline_s, longest_mm - gap_mm,
                                           "crossing an opening",
                                           towards_deg=p.cross_angle_deg if kind == "office" else 0)
             gap_mm += more_mm
