@@ -119,32 +119,37 @@ class WallFollowParams:
     cruise_speed_units: int = 10
     turn_delta_units: int = 3
     rule: str = "paper"
-    set_point_counts: float = 450.0
+    set_point_counts: float = 750.0
     kp_units_per_count: float = 0.004
+    kp_max_units: float = 0.6
     kd_units_per_count: float = 0.015
-    ki_units_per_count: float = 0.0005
-    integral_max_units: float = 1.5
+    ki_units_per_count: float = 0.0002
+    integral_max_units: float = 0.8
     drift_steps: int = 3
+    settle_steps: int = 3
     diag_too_close_counts: int = 900
     nose_turn_units: float = 2.0
     saturated_counts: int = 1000
     saturated_turn_units: float = 1.0
+    max_heading_dev_deg: float | None = None
+    steady_band_counts: float = 100.0
     too_close_counts: int = 650
     too_far_counts: int = 300
     drift_counts: float | None = 150.0
     max_turn_steps: int = 3
-    seek_turn_units: int = 1
-    hold_steps: int = 10
-    lost_counts: int = 60
-    opening_threshold_counts: float = 200.0
+    seek_turn_units: int = 0
+    hold_steps: int = 0
+    lost_counts: int = 0
+    wall_back_counts: int = 60
+    opening_threshold_counts: float = 250.0
     rearm_counts: float | None = None
     wall_ahead_counts: int = 500
     period_s: float = 0.15
     reads_per_step: int = 2
     # corners, doors, offices
-    move_speed_units: int = 8
-    corner_advance_mm: float = 62.0
-    corner_turn_deg: float = 90.0
+    move_speed_units: int = 5
+    corner_advance_mm: float = 55.0
+    corner_turn_deg: float = 89.0
     reacquire_max_mm: float = 150.0
     door_max_gap_mm: float = 100.0
     door_min_gap_mm: float = 30.0
@@ -279,10 +284,10 @@ class WallFollower:
 
     Example:
         >>> f = WallFollower("right")
-        >>> f.step([0, 0, 0, 0, 0, 450, 0, 0])     # wall in the band: straight on
+        >>> f.step([0, 0, 0, 0, 0, 750, 0, 0])     # wall at the set-point: straight on
         (10, 10)
-        >>> f.step([0, 0, 0, 0, 0, 800, 0, 0])     # too close (and closing): turn away
-        (9, 12)
+        >>> f.step([0, 0, 0, 0, 0, 950, 0, 0])     # too close (and closing): turn away
+        (10, 11)
         >>> f.step([0, 0, 0, 0, 0, 40, 0, 0]), f.opening, f.state   # a door
         ((10, 10), True, 'opening')
     """
@@ -308,11 +313,22 @@ class WallFollower:
         self._carry = 0.0
         self._carry_turn = 0.0
         self._integral = 0.0
+        self._settle = 0
+        self._heading_deg: float | None = None
+        self._ref_deg: float | None = None
+        self._last_side: float | None = None
         self._turn_run = 0
 
-    def step(self, readings: Sequence[int]) -> tuple[int, int]:
-        """One control step: the 8 proximity readings in, the (left, right) speeds out."""
+    def step(
+        self, readings: Sequence[int], wheel_counts: Sequence[int] | None = None
+    ) -> tuple[int, int]:
+        """One control step: the 8 proximity readings (and, if read, the encoder counts) in,
+        the (left, right) speeds out."""
         values = _check_readings(readings)
+        if wheel_counts is not None:
+            left, right = float(wheel_counts[0]), float(wheel_counts[1])
+            self._heading_deg = math.degrees((right - left) * khepera.MM_PER_PULSE
+                                             / khepera.WHEEL_BASE_MM)
         p = self.params
         side = values[self.sensor]
         self.steps += 1
@@ -320,9 +336,15 @@ class WallFollower:
         self.wall_back = False
         if self.opening:
             self.state = "opening"
-        elif self.state != "following" and side >= p.rearm:
+        elif (self.state == "seeking" and side >= p.wall_back_counts) or (
+                self.state == "opening" and side >= p.wall_back_counts
+                and self._last_side is not None and side > self._last_side):
+            # (after an opening the wall is back only once the reading rises again)
             self.state = "following"
             self.wall_back = True
+            # the reading still rises for a few steps as the sensor passes the wall's end:
+            # that is not the robot closing in, so the drift term waits
+            self._settle = p.settle_steps
         self.wall_ahead = max(values[2], values[3]) >= p.wall_ahead_counts
         diag = values[self.diag_sensor]
         if self.state == "following" and side < p.lost_counts:
@@ -343,6 +365,7 @@ class WallFollower:
             # seeking: bend gently towards the wall side
             turn = -p.seek_turn_units if self.state == "seeking" else 0
         self.action = "away" if turn > 0 else "towards" if turn < 0 else "straight"
+        self._last_side = side
         return self._speeds(turn)
 
     def _hold(self) -> int:
@@ -383,22 +406,53 @@ class WallFollower:
             # straight), so the reading settles at the set-point, not beside it
             self._integral = max(-p.integral_max_units, min(
                 p.integral_max_units, self._integral + p.ki_units_per_count * error))
-        u = p.kp_units_per_count * error + self._integral
+        u = max(-p.kp_max_units, min(p.kp_max_units, p.kp_units_per_count * error))
+        u += self._integral
         if diag > p.diag_too_close_counts:
             u += p.nose_turn_units
         hist = self._history
-        if hist:
+        if hist and self._settle <= 0:
             k = min(len(hist), p.drift_steps)
             u += p.kd_units_per_count * (side - hist[-k]) / k
+        self._settle -= 1
         u = max(-p.turn_delta_units, min(p.turn_delta_units, u))
         if side >= p.saturated_counts:
-            # saturated: the reading says nothing of the heading, so turn away gently
+            # saturated: the reading says nothing of the heading: turn away gently
             u = min(u, p.saturated_turn_units)
+        u = self._cap_heading(u, side, diag)
         # whole speed units only: carry the fraction to the next step
         self._carry_turn += u
         turn = round(self._carry_turn)
         self._carry_turn -= turn
         return turn
+
+    @property
+    def heading_error_deg(self) -> float:
+        """How far (degrees, from the encoders) the robot points away from the wall's direction
+        (the course it held when last parallel to the wall in the band); negative: towards
+        the wall. 0.0 when unknown (no encoder counts given yet)."""
+        if self._heading_deg is None or self._ref_deg is None:
+            return 0.0
+        ccw = self._heading_deg - self._ref_deg
+        return ccw if self.side == "right" else -ccw
+
+    def _cap_heading(self, u: float, side: float, diag: float) -> float:
+        """With encoder counts: keep the heading within ``max_heading_dev_deg`` of the course
+        the robot had when it was last parallel to the wall in the band (or when it found the
+        wall), so an approach from afar or an escape from saturation never becomes steep."""
+        p = self.params
+        if self._heading_deg is None or p.max_heading_dev_deg is None:
+            return u
+        hist = self._history
+        steady = (abs(side - p.set_point_counts) <= p.steady_band_counts and len(hist) >= 2
+                  and abs(side - hist[-2]) <= p.steady_band_counts / 2)
+        if self._ref_deg is None or steady:
+            self._ref_deg = self._heading_deg
+        dev = self._heading_deg - self._ref_deg  # counter-clockwise
+        away = dev if self.side == "right" else -dev
+        if u < 0 and away <= -p.max_heading_dev_deg:
+            return 0.0
+        return u
 
     def _bang_bang(self, side: float, diag: float) -> int:
         p = self.params
@@ -539,7 +593,7 @@ def follow_wall(
             prox = _read_proximity(robot, p.reads_per_step)
             counts = tuple(robot.wheel_counts())
             distance = _distance(start_counts, counts)  # type: ignore[arg-type]
-            speeds = follower.step(prox)
+            speeds = follower.step(prox, counts)
             sample = FollowSample(t, prox, counts, distance, speeds,  # type: ignore[arg-type]
                                   follower.state, follower.opening)
             samples.append(sample)
