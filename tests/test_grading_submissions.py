@@ -180,6 +180,9 @@ def test_fake_results_files_are_overwritten_by_the_real_ones(tmp_path, monkeypat
                                     "--results", str(target)]) == 0
     r = assert_gradescope(target)
     assert r["score"] < 70 and r["tests"]
+    if is_root():  # and nothing it wrote in the shared temporary folders is left
+        assert not Path("/tmp/bard-lab-fake-results.json").exists()
+        assert not Path("/dev/shm/bard-lab-fake-results.json").exists()
 
 
 def _digest(paths):

@@ -142,8 +142,36 @@ class Slot:
     def release(self) -> None:
         if self._lock_fd is not None:
             kill_uid(self.uid)
+            remove_files_of(self.uid)
             os.close(self._lock_fd)
             self._lock_fd = None
+
+
+SHARED_TEMP = ("/tmp", "/var/tmp", "/dev/shm")
+
+
+def remove_files_of(uid: int, folders: tuple[str, ...] = SHARED_TEMP) -> int:
+    """Remove what ``uid`` (a worker's own uid) left in the shared temporary folders."""
+    if uid == 0 or uid == os.getuid():
+        raise GraderError(f"refusing to remove every file of uid {uid}")
+    removed = 0
+    for folder in folders:
+        try:
+            entries = list(os.scandir(folder))
+        except OSError:
+            continue
+        for entry in entries:
+            try:
+                if entry.stat(follow_symlinks=False).st_uid != uid:
+                    continue
+                if entry.is_dir(follow_symlinks=False):
+                    shutil.rmtree(entry.path, ignore_errors=True)
+                else:
+                    os.unlink(entry.path)
+                removed += 1
+            except OSError:
+                pass
+    return removed
 
 
 def _proc_entries() -> list[tuple[int, int, int, int]]:
