@@ -149,3 +149,20 @@ def test_each_exercise_is_stubbed_and_graded_ones_are_checked(path):
     graded = [n for n in names if n in EXERCISE_NAMES]
     assert [name for name, _ in checked] == graded
     assert all(name == fn for name, fn in checked)
+
+
+def test_notebook_1_runs_on_the_virtual_serial_khepera_by_changing_one_line(tmp_path):
+    """The one-line switch: ROBOT = "virtual" drives the same cells over the serial protocol."""
+    path = tmp_path / "01_virtual.ipynb"
+    nb = nbformat.read(NOTEBOOKS[0], as_version=4)
+    switched = 0
+    for cell in nb.cells:
+        if cell.cell_type == "code" and 'ROBOT = "sim"' in cell.source:
+            cell.source = cell.source.replace('ROBOT = "sim"', 'ROBOT = "virtual"')
+            switched += 1
+    assert switched == 1
+    nbformat.write(nb, path)
+    nb = _execute(path, tmp_path)
+    assert _errors(nb) == []
+    shown = "\n".join(_text(o) for c in nb.cells for o in c.get("outputs", []))
+    assert "connected to KRobot(" in shown and "wall in view: True" in shown
