@@ -4,7 +4,9 @@ The loop: a right-hand wall follower round the block of the default world, which
 proximity sensors (N) and sets the wheel speeds (D) at every control step, at the default
 9600-baud link timing (each command and reply costs its serial-line time), with the calibrated
 IR model and noise on, for 600 simulated seconds. Prints the real-time factor
-(simulated seconds per wall-clock second). Target: at least 1000x.
+(simulated seconds per wall-clock second), and the same per second of this process's CPU time
+(what one free core gives; on a shared machine the wall clock also counts waiting for the CPU).
+Target: at least 1000x.
 
     python benchmarks/sim_speed.py [--seconds 600] [--world bard] [--repeat 3]
 """
@@ -46,22 +48,25 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
 
-    best = None
+    best = best_cpu = None
     for run in range(args.repeat):
         robot = SimRobot(world=args.world, seed=args.seed, start=(101, "cw"), noise=True,
                          baud=9600)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         steps = follow_right_wall(robot, args.seconds)
-        wall_s = time.perf_counter() - t0
+        wall_s, cpu_s = time.perf_counter() - t0, time.process_time() - c0
         truth = robot.truth()
         robot.close()
-        factor = args.seconds / wall_s
+        factor, cpu_factor = args.seconds / wall_s, args.seconds / max(cpu_s, 1e-9)
         print(f"run {run + 1}: {args.seconds:.0f} simulated s in {wall_s:.3f} s wall clock "
-              f"= {factor:,.0f}x real time ({steps} N+D control steps, "
+              f"= {factor:,.0f}x real time ({cpu_s:.3f} s CPU = {cpu_factor:,.0f}x; "
+              f"{steps} N+D control steps, "
               f"{1000 * args.seconds / steps:.1f} ms each; ends at x={truth.x_mm:.0f} "
               f"y={truth.y_mm:.0f} mm, right side: {truth.right})")
         best = factor if best is None else max(best, factor)
-    print(f"real-time factor (best of {args.repeat}): {best:,.0f}x (target >= 1000x)")
+        best_cpu = cpu_factor if best_cpu is None else max(best_cpu, cpu_factor)
+    print(f"real-time factor (best of {args.repeat}): {best:,.0f}x wall clock, "
+          f"{best_cpu:,.0f}x per CPU second (target >= 1000x)")
     return 0
 
 

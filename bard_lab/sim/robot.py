@@ -139,14 +139,19 @@ class SimRobot(Robot):
 
     # ---- primitives ------------------------------------------------------------------------------
     def _set_speed(self, left: int, right: int) -> None:
-        t = self._command(len(f"D,{left},{right}\n"))
-        self.body.advance_to(t)
-        self.body.set_wheels(left, right)
-        self._reply(3)  # d\r\n
+        # "D,l,r\n": str((l, r)) is "(l, r)", 3 characters longer
+        t = self._t = self._t + (len(str((left, right)))) * self._char_s
+        body = self.body
+        if t >= (body.steps + 1) * body.dt_s:
+            body.advance_to(t)
+        body.set_wheels(left, right)
+        self._t = t + 3 * self._char_s  # d\r\n
 
     def proximity(self) -> list[int]:
         """The 8 IR proximity readings, 0..1023 (high = close), K-Team order."""
-        t = self._command(2)  # N\n
+        if self._closed:
+            self._check_open()
+        t = self._t = self._t + 2 * self._char_s  # N\n has arrived
         tick = math.floor(t / khepera.IR_REFRESH_S + 1e-9)
         if tick != self._ir_tick:
             body = self.body
@@ -155,7 +160,8 @@ class SimRobot(Robot):
             self._ir_values = self.ir.proximity(x, y, th)
             self._ir_tick = tick
         values = self._ir_values
-        self._reply(4 + 7 + len("".join(map(str, values))))  # n, 7 commas, digits, \r\n
+        # reply "n,v0,...,v7\r\n": str(list) is "[v0, ..., v7]", 2 + 14 characters + digits
+        self._t = t + (len(str(values)) - 16 + 11) * self._char_s
         return list(values)
 
     def ambient(self) -> list[int]:
