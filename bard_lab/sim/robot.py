@@ -142,8 +142,7 @@ class SimRobot(Robot):
         # "D,l,r\n": str((l, r)) is "(l, r)", 3 characters longer
         t = self._t = self._t + (len(str((left, right)))) * self._char_s
         body = self.body
-        if t >= (body.steps + 1) * body.dt_s:
-            body.advance_to(t)
+        body.advance_to(t)
         body.set_wheels(left, right)
         self._t = t + 3 * self._char_s  # d\r\n
 
