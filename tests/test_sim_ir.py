@@ -83,7 +83,7 @@ def test_model_reproduces_the_shipped_table_of_real_readings(quiet_ir, table):
         model = [np.mean([reading_facing(quiet_ir, g, bearing + k * step)[i] for k in (-1, 0, 1)])
                  for g in gaps]
         mae = np.mean(np.abs(np.array(model) - np.array(row["readings"])))
-        assert mae < 80.0, (i, mae, model, row["readings"])
+        assert mae < 30.0, (i, mae, model, row["readings"])   # measured: 11-24 counts
 
 
 def test_calibration_figures_are_recorded(table):
