@@ -175,5 +175,7 @@ def test_leaving_the_with_block_stops_the_motors():
     with SimRobot(noise=False, baud=0) as robot:
         robot.set_speed(10, 10)
     assert robot.closed
-    assert robot.body.wheel_speeds_units() in ((0, 0), (10, 10))
     assert robot.body._cmd_left_mm_s == 0.0 and robot.body._cmd_right_mm_s == 0.0
+    x = robot.truth().x_mm
+    robot.body.advance_to(robot.time + 1.0)         # the world goes on; the robot stays put
+    assert robot.truth().x_mm == x
