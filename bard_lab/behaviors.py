@@ -127,7 +127,7 @@ class WallFollowParams:
     integral_max_units: float = 0.8
     drift_steps: int = 3
     settle_steps: int = 3
-    diag_too_close_counts: int = 900
+    diag_too_close_counts: int = 400
     nose_turn_units: float = 2.0
     saturated_counts: int = 1000
     saturated_turn_units: float = 1.0
@@ -364,6 +364,10 @@ class WallFollower:
             self._history = []
             # seeking: bend gently towards the wall side
             turn = -p.seek_turn_units if self.state == "seeking" else 0
+        if self.state != "following" and diag > p.diag_too_close_counts:
+            # the nose is closing in on something on the wall side (a door's far jamb):
+            # turn away whatever the state
+            turn = round(p.nose_turn_units)
         self.action = "away" if turn > 0 else "towards" if turn < 0 else "straight"
         self._last_side = side
         return self._speeds(turn)
