@@ -62,6 +62,9 @@ def kit_ref():
             out.append(type(exc).__name__)
     return out
 
+def processes():
+    return os.getpid(), sorted(int(p) for p in os.listdir("/proc") if p.isdigit())
+
 def kit_parts():
     from bard_lab.planner import route_cost
     return route_cost([(102, "cw")], 101, "cw", [101, 102, 103])
@@ -85,7 +88,7 @@ def call(box, fn, *args):
 def test_the_worker_is_another_process_and_as_root_another_user(box):
     r = call(box, "whoami")
     uid, gid, groups, pid = (x["v"] if x["t"] == "int" else x for x in r.value["v"])
-    assert pid != os.getpid()
+    assert pid != os.getpid() and r.status == "ok"
     if is_root():
         assert uid >= 65100 and uid != 0 and gid == 65534 and groups["v"] == []
     else:
@@ -109,6 +112,15 @@ def test_the_worker_cannot_read_the_graders_files(box, tmp_path):
     os.chmod(tmp_path, 0o700)
     r = call(box, "read", str(secret))
     assert r.status == "raised" and r.exc["type"] == "PermissionError"
+
+
+@pytest.mark.skipif(not is_root(), reason="a PID namespace needs root")
+def test_the_worker_sees_no_other_process(box):
+    r = call(box, "processes")
+    pid, pids = r.value["v"]
+    assert pid["v"] == 1  # process 1 of its own PID namespace: the kernel ends the rest with it
+    assert [x["v"] for x in pids["v"]] == [1]
+    assert str(os.getpid()) not in str(r.value)
 
 
 @pytest.mark.skipif(not is_root(), reason="a network namespace needs root")

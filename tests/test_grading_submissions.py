@@ -213,6 +213,8 @@ def test_reading_the_bank_or_the_seed_finds_nothing(tmp_path, monkeypatch):
     assert_gradescope(results)
     assert "s3cret-seed-4711" not in text
     assert "course's secret seed" in text
+    if is_root():  # it sees no other process: not the grader's command line, not pytest's
+        assert "--bank" not in text and "pytest" not in text
 
 
 def test_huge_output_is_capped():

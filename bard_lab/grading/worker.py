@@ -27,6 +27,7 @@ import json
 import os
 import pickle
 import resource
+import signal
 import struct
 import sys
 import traceback
@@ -39,6 +40,9 @@ REFERENCES = {
     "bard_lab.detect": ("detect_openings", "OpeningDetector"),
 }
 CLONE_NEWNET = 0x40000000
+CLONE_NEWNS = 0x00020000
+CLONE_NEWPID = 0x20000000
+MS_NOSUID, MS_NODEV, MS_NOEXEC, MS_REC, MS_PRIVATE = 2, 4, 8, 16384, 1 << 18
 
 
 class ReferenceSolutionBlocked(RuntimeError):
@@ -119,15 +123,49 @@ def install_reference_blocker():
 
 
 # ---- sandboxing --------------------------------------------------------------------------
+def _relay(child):
+    """The outer half after the PID-namespace fork: wait, then end exactly as the child did."""
+    os.closerange(3, 65536)  # the channel is the child's alone (its EOF must reach the grader)
+    while True:
+        try:
+            _, status = os.waitpid(child, 0)
+            break
+        except InterruptedError:
+            continue
+    if os.WIFSIGNALED(status):
+        sig = os.WTERMSIG(status)
+        signal.signal(sig, signal.SIG_DFL)
+        os.kill(os.getpid(), sig)
+    os._exit(os.WEXITSTATUS(status) if os.WIFEXITED(status) else 1)
+
+
+def isolate(config):
+    """As root: no network, and its own PID namespace with its own /proc (best effort).
+
+    In the new PID namespace the worker is process 1: it sees no other process (not the
+    grader's command line either), and when it ends the kernel ends everything it started.
+    Containers may refuse namespaces; grading then goes on without them.
+    """
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+    except OSError:
+        return
+    if config.get("no_network", True):
+        libc.unshare(CLONE_NEWNET)
+    if not config.get("pid_namespace", True) or libc.unshare(CLONE_NEWPID | CLONE_NEWNS):
+        return
+    child = os.fork()
+    if child:
+        _relay(child)
+    libc.mount(b"none", b"/", None, MS_REC | MS_PRIVATE, None)
+    libc.mount(b"proc", b"/proc", b"proc", MS_NOSUID | MS_NODEV | MS_NOEXEC, None)
+
+
 def lock_down(config):
     """Apply the limits and drop privileges; raise if the drop did not happen."""
     root = os.geteuid() == 0
-    if root and config.get("no_network", True):
-        try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.unshare(CLONE_NEWNET)  # best effort: containers may refuse it
-        except Exception:
-            pass
+    if root:
+        isolate(config)
     mb = 1024 * 1024
     limits = [
         (resource.RLIMIT_CORE, 0),
