@@ -30,6 +30,7 @@ Example:
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import dataclass, field
@@ -211,47 +212,10 @@ class IRModel:
         return self.cal.range_mm
 
     def _build_cull_grid(self) -> None:
-        walls = np.asarray(self.world.walls, dtype=float)
-        half = 0.5 * np.hypot(walls[:, 1, 0] - walls[:, 0, 0], walls[:, 1, 1] - walls[:, 0, 1])
-        self._all = (wall_lines(walls), half)
-        x0, y0, x1, y1 = self.world.bounds
-        pad = 150.0
-        self._gx0, self._gy0 = x0 - pad, y0 - pad
-        self._gnx = int(math.ceil((x1 - x0 + 2 * pad) / _CELL_MM))
-        self._gny = int(math.ceil((y1 - y0 + 2 * pad) / _CELL_MM))
-        cx = self._gx0 + (np.arange(self._gnx) + 0.5) * _CELL_MM
-        cy = self._gy0 + (np.arange(self._gny) + 0.5) * _CELL_MM
-        px, py = np.meshgrid(cx, cy, indexing="ij")
-        px, py = px.ravel(), py.ravel()
-        ax, ay = walls[:, 0, 0], walls[:, 0, 1]
-        ex, ey = walls[:, 1, 0] - ax, walls[:, 1, 1] - ay
-        dx = px[:, None] - ax[None, :]
-        dy = py[:, None] - ay[None, :]
-        s = np.clip((dx * ex + dy * ey) / (ex * ex + ey * ey), 0.0, 1.0)
-        dist = np.hypot(dx - s * ex, dy - s * ey)
-        reach = self.reach_mm + _CELL_MM * math.sqrt(0.5) + 1.0
-        near = dist <= reach
-        # a cell whose nearby walls all have both ends out of reach: every hit that matters
-        # lies inside its segment, so the walls can be treated as infinite lines
-        end_a = np.hypot(px[:, None] - ax[None, :], py[:, None] - ay[None, :])
-        end_b = np.hypot(px[:, None] - ax[None, :] - ex[None, :],
-                         py[:, None] - ay[None, :] - ey[None, :])
-        ends_near = near & ((end_a <= reach) | (end_b <= reach))
-        cache: dict[bytes, tuple | None] = {}
-        cells: list[tuple | None] = []
-        for row, ends in zip(near, ends_near.any(axis=1), strict=True):
-            key = row.tobytes() + (b"e" if ends else b"-")
-            if key not in cache:
-                idx = np.flatnonzero(row)
-                if not idx.size:
-                    cache[key] = None
-                elif ends:
-                    cache[key] = (wall_lines(walls[idx]), half[idx])
-                else:
-                    cache[key] = (np.ascontiguousarray(wall_lines(walls[idx])[:, :idx.size]),
-                                  None)
-            cells.append(cache[key])
-        self._cells = cells
+        """Per 25 mm cell, the walls within reach (computed once per set of walls and reach,
+        shared by every robot in them)."""
+        (self._all, self._gx0, self._gy0, self._gnx, self._gny,
+         self._cells) = _cull_grid(tuple(self.world.walls), round(self.reach_mm, 6))
 
     def _candidates(self, x_mm: float, y_mm: float) -> tuple[np.ndarray, np.ndarray] | None:
         i = int((x_mm - self._gx0) / _CELL_MM)
@@ -313,3 +277,50 @@ class IRModel:
         if self.noise:
             value = value + AMBIENT_NOISE_SD * np.asarray(self._next_noise())
         return np.rint(np.clip(value, 0.0, khepera.SENSOR_MAX)).astype(int).tolist()
+
+
+@functools.lru_cache(maxsize=16)
+def _cull_grid(wall_list: tuple, reach_mm: float) -> tuple:
+    """(all walls as lines, grid origin x, y, size nx, ny, per-cell candidate walls)."""
+    walls = np.asarray(wall_list, dtype=float)
+    half = 0.5 * np.hypot(walls[:, 1, 0] - walls[:, 0, 0], walls[:, 1, 1] - walls[:, 0, 1])
+    all_walls = (wall_lines(walls), half)
+    x0, y0 = walls[:, :, 0].min(), walls[:, :, 1].min()
+    x1, y1 = walls[:, :, 0].max(), walls[:, :, 1].max()
+    pad = 150.0
+    gx0, gy0 = x0 - pad, y0 - pad
+    gnx = int(math.ceil((x1 - x0 + 2 * pad) / _CELL_MM))
+    gny = int(math.ceil((y1 - y0 + 2 * pad) / _CELL_MM))
+    cx = gx0 + (np.arange(gnx) + 0.5) * _CELL_MM
+    cy = gy0 + (np.arange(gny) + 0.5) * _CELL_MM
+    px, py = np.meshgrid(cx, cy, indexing="ij")
+    px, py = px.ravel(), py.ravel()
+    ax, ay = walls[:, 0, 0], walls[:, 0, 1]
+    ex, ey = walls[:, 1, 0] - ax, walls[:, 1, 1] - ay
+    dx = px[:, None] - ax[None, :]
+    dy = py[:, None] - ay[None, :]
+    s = np.clip((dx * ex + dy * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+    dist = np.hypot(dx - s * ex, dy - s * ey)
+    reach = reach_mm + _CELL_MM * math.sqrt(0.5) + 1.0
+    near = dist <= reach
+    # a cell whose nearby walls all have both ends out of reach: every hit that matters
+    # lies inside its segment, so the walls can be treated as infinite lines
+    end_a = np.hypot(px[:, None] - ax[None, :], py[:, None] - ay[None, :])
+    end_b = np.hypot(px[:, None] - ax[None, :] - ex[None, :],
+                     py[:, None] - ay[None, :] - ey[None, :])
+    ends_near = near & ((end_a <= reach) | (end_b <= reach))
+    cache: dict[bytes, tuple | None] = {}
+    cells: list[tuple | None] = []
+    for row, ends in zip(near, ends_near.any(axis=1), strict=True):
+        key = row.tobytes() + (b"e" if ends else b"-")
+        if key not in cache:
+            idx = np.flatnonzero(row)
+            if not idx.size:
+                cache[key] = None
+            elif ends:
+                cache[key] = (wall_lines(walls[idx]), half[idx])
+            else:
+                cache[key] = (np.ascontiguousarray(wall_lines(walls[idx])[:, :idx.size]),
+                              None)
+        cells.append(cache[key])
+    return all_walls, gx0, gy0, gnx, gny, cells

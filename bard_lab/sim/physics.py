@@ -27,6 +27,7 @@ Example:
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -116,17 +117,10 @@ class Body:
         self._pm_shape = shape
 
     def _build_clearance_grid(self) -> None:
-        """A lower bound of the distance to the nearest wall for every 10 mm cell."""
-        x0, y0, x1, y1 = self.world.bounds
-        pad = 100.0
-        self._gx0, self._gy0 = x0 - pad, y0 - pad
-        self._gnx = int(math.ceil((x1 - x0 + 2 * pad) / _CELL_MM))
-        self._gny = int(math.ceil((y1 - y0 + 2 * pad) / _CELL_MM))
-        cx = self._gx0 + (np.arange(self._gnx) + 0.5) * _CELL_MM
-        cy = self._gy0 + (np.arange(self._gny) + 0.5) * _CELL_MM
-        px, py = np.meshgrid(cx, cy, indexing="ij")
-        d = distance_to_walls(px.ravel(), py.ravel(), self.world)
-        self._grid = (d - _CELL_MM * math.sqrt(0.5)).tolist()
+        """A lower bound of the distance to the nearest wall for every 10 mm cell (computed
+        once per set of walls, shared by every robot in them)."""
+        self._gx0, self._gy0, self._gnx, self._gny, self._grid = _clearance_grid(
+            tuple(self.world.walls))
 
     def clearance_bound_mm(self) -> float:
         """A lower bound of the distance from the centre to the nearest wall."""
@@ -296,9 +290,30 @@ class Body:
         self.steps = steps
 
 
+@functools.lru_cache(maxsize=16)
+def _clearance_grid(walls: tuple) -> tuple[float, float, int, int, list[float]]:
+    x0 = min(min(a[0], b[0]) for a, b in walls)
+    y0 = min(min(a[1], b[1]) for a, b in walls)
+    x1 = max(max(a[0], b[0]) for a, b in walls)
+    y1 = max(max(a[1], b[1]) for a, b in walls)
+    pad = 100.0
+    gx0, gy0 = x0 - pad, y0 - pad
+    gnx = int(math.ceil((x1 - x0 + 2 * pad) / _CELL_MM))
+    gny = int(math.ceil((y1 - y0 + 2 * pad) / _CELL_MM))
+    cx = gx0 + (np.arange(gnx) + 0.5) * _CELL_MM
+    cy = gy0 + (np.arange(gny) + 0.5) * _CELL_MM
+    px, py = np.meshgrid(cx, cy, indexing="ij")
+    d = _distance_to_segments(px.ravel(), py.ravel(), np.asarray(walls, dtype=float))
+    return gx0, gy0, gnx, gny, (d - _CELL_MM * math.sqrt(0.5)).tolist()
+
+
 def distance_to_walls(px: np.ndarray, py: np.ndarray, world: World) -> np.ndarray:
     """Distance from each point to the nearest wall of ``world`` (vectorised), mm."""
-    w = np.asarray(world.walls, dtype=float)  # (W, 2, 2)
+    return _distance_to_segments(px, py, np.asarray(world.walls, dtype=float))
+
+
+def _distance_to_segments(px: np.ndarray, py: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Distance from each point to the nearest of the segments ``w`` (W, 2, 2)."""
     ax, ay = w[:, 0, 0], w[:, 0, 1]
     ex, ey = w[:, 1, 0] - ax, w[:, 1, 1] - ay
     dx = px[:, None] - ax[None, :]
