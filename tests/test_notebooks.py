@@ -71,6 +71,17 @@ def _outputs_of(nb: nbformat.NotebookNode, pattern: re.Pattern) -> list[str]:
     return shown
 
 
+def _all_text(nb: nbformat.NotebookNode) -> str:
+    return "\n".join(_text(o) for c in nb.cells for o in c.get("outputs", []))
+
+
+def _check_mission(name: str, nb: nbformat.NotebookNode) -> None:
+    """Notebook 6 shows a complete delivery on the simulator (not a stopped mission)."""
+    if name == "06_mission.ipynb":
+        shown = _all_text(nb)
+        assert "all mail delivered" in shown and "The mission stopped" not in shown, shown[-800:]
+
+
 def _check_outputs(nb: nbformat.NotebookNode) -> list[str]:
     return _outputs_of(nb, CHECK_CALL)
 
@@ -105,6 +116,7 @@ def test_committed_clean_with_kernelspec_intro_and_challenge(path):
 def test_instructor_notebook_runs_and_its_checks_pass(path, tmp_path):
     nb = _execute(path, tmp_path)  # files a notebook writes (a recorded trace) land in tmp
     assert _errors(nb) == []
+    _check_mission(path.name, nb)
     checks = _check_outputs(nb)
     for shown in checks:
         assert "visible tests passed" in shown.lower(), shown[:500]
@@ -125,6 +137,7 @@ def test_student_copy_runs_and_reports_not_done(name, student_dir):
     path = student_dir / name
     nb = _execute(path, student_dir)
     assert _errors(nb) == []
+    _check_mission(name, nb)
     for shown in _check_outputs(nb):
         assert "not done yet" in shown.lower(), shown[:500]
     for shown in _outputs_of(nb, FALLBACK_CALL):  # and say plainly they use the reference
@@ -164,5 +177,5 @@ def test_notebook_1_runs_on_the_virtual_serial_khepera_by_changing_one_line(tmp_
     nbformat.write(nb, path)
     nb = _execute(path, tmp_path)
     assert _errors(nb) == []
-    shown = "\n".join(_text(o) for c in nb.cells for o in c.get("outputs", []))
+    shown = _all_text(nb)
     assert "connected to KRobot(" in shown and "wall in view: True" in shown
