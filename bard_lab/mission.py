@@ -492,9 +492,11 @@ class DriveParams:
     inside_back_mm: float = 40.0     # an inside corner found where the side wall ends: back up
     enter_mm: float = 100.0          # from the corridor into an office (stops at a wall)
     office_wall_counts: int = 600
+    exit_extra_mm: float = 0.0       # back out this much further than the robot went in
     seek_retries: int = 2            # not found: turn ``seek_turn_deg`` towards it, try again
     seek_turn_deg: float = 12.0
     seek_mm: float = 150.0           # furthest to drive looking for a wall
+    stall_s: float = 2.0             # wheels still this long while driving: stuck
     lost_mm: float = 200.0           # following with no wall in view this far: lost
 
 
@@ -522,6 +524,8 @@ class BehaviourDriver:
         self.wall_deg = 0.0  # the odometry heading of the wall being followed
         self.confirmed_mm = 0.0  # from the detection to the confirmation of the last opening
         self.inside_at_wall_end = False  # stopped at an inside corner where the side wall ends
+        self.stall_mm = 0.0  # the odometer when it last moved, and since when
+        self.stall_since_s: float | None = None
         self.entered_mm = 0.0  # how far the robot drove into the office it is in
         self.after_inside_turn = False  # just turned an inside corner: a door may start here
 
@@ -546,9 +550,20 @@ class BehaviourDriver:
         return (left + right) / 2 * self.k.MM_PER_PULSE
 
     def _check_time(self, deadline_s: float, doing: str) -> None:
-        if self.robot.time > deadline_s:
+        """Raise when the deadline has passed, or the robot has not gone 2 mm for
+        ``stall_s`` while driving (it is pushing against a wall)."""
+        now = self.robot.time
+        if now > deadline_s:
             self.robot.stop()
             raise DeadlineReached(f"still {doing}", expected="the next place", seen=doing)
+        travel_mm = self._odometer_mm()
+        if self.stall_since_s is None or abs(travel_mm - self.stall_mm) > 2.0:
+            self.stall_mm, self.stall_since_s = travel_mm, now
+        elif now - self.stall_since_s > self.p.stall_s:
+            self.robot.stop()
+            raise MissionError(
+                f"stuck while {doing}: the robot has not moved for {self.p.stall_s:g} s "
+                "(pushing against a wall?)", expected="the robot moving", seen="no wheel motion")
 
     def _heading_deg(self) -> float:
         """The heading from the wheel encoders (odometry), degrees counter-clockwise."""
@@ -796,7 +811,7 @@ class BehaviourDriver:
 
     def exit_office(self, side: str, deadline_s: float) -> None:
         """Back out the way the robot came in and face along the corridor again."""
-        self.robot.move_forward(-self.entered_mm, self.p.speed_units)
+        self.robot.move_forward(-(self.entered_mm + self.p.exit_extra_mm), self.p.speed_units)
         self._turn_to(self.wall_deg)
         self._record()
 
