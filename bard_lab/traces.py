@@ -351,10 +351,15 @@ def describe_robot(robot: Any) -> dict[str, Any]:
     """
     meta: dict[str, Any] = {}
     is_sim = callable(getattr(robot, "truth", None))
-    try:
-        bios, proto = robot.version()
-    except Exception:  # noqa: BLE001 - an old or odd robot: record what we can
-        bios, proto = None, None
+    if is_sim:
+        # what SimRobot.version() answers, without asking: a B command would cost simulated
+        # link time, and a recorded run must be the same run as an unrecorded one
+        bios, proto = khepera.VIRTUAL_VERSION
+    else:
+        try:
+            bios, proto = robot.version()
+        except Exception:  # noqa: BLE001 - an old or odd robot: record what we can
+            bios, proto = None, None
     if is_sim:
         meta["robot"] = "simulated"
         world = getattr(robot, "world", None)
@@ -492,6 +497,11 @@ class Recorder:
     ``on_row(row)`` is called after each row is written (a progress display, a time limit: an
     exception it raises propagates to the control code, after the row is safely on disk).
 
+    A behaviour that reads the sensors more than once per step (averaging) should log through
+    its step callback instead: ``Recorder(..., log_reads=False)`` and
+    ``on_step=recorder.on_step`` (:meth:`on_step`); the speeds it sends through
+    ``recorder.robot`` are still tracked.
+
     Leaving the ``with`` block writes the end line (status ``complete``, ``interrupted`` for
     Ctrl-C, or ``error: ...``); it does not close the robot.
 
@@ -508,7 +518,8 @@ class Recorder:
     def __init__(self, robot: Robot, path: str | os.PathLike[str] | IO[str], *,
                  ambient: bool = False, truth: bool | None = None,
                  meta: dict[str, Any] | None = None, fsync: bool = False,
-                 on_row: Callable[[dict[str, Any]], object] | None = None) -> None:
+                 on_row: Callable[[dict[str, Any]], object] | None = None,
+                 log_reads: bool = True) -> None:
         if not isinstance(robot, Robot):
             raise TypeError(f"Recorder needs a bard_lab Robot, got {type(robot).__name__}")
         self.source = robot
@@ -528,6 +539,9 @@ class Recorder:
         self.commanded: tuple[int, int] = (0, 0)
         self.last_row: dict[str, Any] | None = None
         self.on_row = on_row
+        #: True: every ``proximity()`` read through :attr:`robot` writes a row. Set it False
+        #: when the rows come from :meth:`on_step` or :meth:`sample` instead.
+        self.log_reads = bool(log_reads)
         self.robot = RecordingRobot(robot, self)
 
     @property
@@ -540,21 +554,24 @@ class Recorder:
         return self._writer.closed
 
     def sample(self, proximity: Sequence[int] | None = None,
-               commanded: tuple[int, int] | None = None) -> dict[str, Any]:
+               commanded: tuple[int, int] | None = None, *, t_s: float | None = None,
+               wheel_counts: tuple[int, int] | None = None) -> dict[str, Any]:
         """Take and write one row now; returns it. ``proximity``: readings just taken (else
         they are read here); ``commanded``: the speeds in force (else the last ones sent
-        through ``recorder.robot``)."""
+        through ``recorder.robot``); ``t_s`` and ``wheel_counts``: the step's own (else read
+        here: on a serial robot each extra read costs link time)."""
         robot = self.source
         prox = list(robot.proximity() if proximity is None else proximity)
         if len(prox) != khepera.SENSOR_COUNT:
             raise ValueError(f"expected {khepera.SENSOR_COUNT} proximity readings, got {len(prox)}")
         if commanded is not None:
             self.commanded = (int(commanded[0]), int(commanded[1]))
-        row: dict[str, Any] = {"t_s": float(robot.time)}
+        row: dict[str, Any] = {"t_s": float(robot.time if t_s is None else t_s)}
         row.update(zip(PROX_COLUMNS, prox, strict=True))
         if self.ambient:
             row.update(zip(AMBIENT_COLUMNS, robot.ambient(), strict=True))
-        row["count_left"], row["count_right"] = robot.wheel_counts()
+        counts = robot.wheel_counts() if wheel_counts is None else wheel_counts
+        row["count_left"], row["count_right"] = int(counts[0]), int(counts[1])
         row["cmd_left"], row["cmd_right"] = self.commanded
         if self.truth:
             t = robot.truth()  # type: ignore[attr-defined]
@@ -566,6 +583,17 @@ class Recorder:
         if self.on_row is not None:
             self.on_row(row)  # a progress display; may raise to end the recording
         return row
+
+    def on_step(self, step: Any) -> None:
+        """A behaviour's step callback: log one row from a control step that carries
+        ``t_s``, ``proximity`` and ``wheel_counts`` (a :class:`bard_lab.behaviors.FollowSample`),
+        so the row holds exactly the readings the behaviour used (averaged ones included) and
+        nothing is read twice. Use it with ``log_reads=False``::
+
+            rec = Recorder(robot, "run.csv", log_reads=False)
+            follow_block(rec.robot, "right", max_s=60, on_step=rec.on_step)
+        """
+        self.sample(step.proximity, t_s=step.t_s, wheel_counts=tuple(step.wheel_counts))
 
     def close(self, status: str = "complete", **extra: Any) -> None:
         """Finish the file (end line with ``status``). The robot stays open."""
@@ -611,7 +639,7 @@ class RecordingRobot(Robot):
 
     def proximity(self) -> list[int]:
         values = self._inner.proximity()
-        if not self._recorder.closed:
+        if self._recorder.log_reads and not self._recorder.closed:
             self._recorder.sample(values)
         return values
 

@@ -122,3 +122,22 @@ def test_ctrl_c_keeps_the_trace(tmp_path: Path) -> None:
     assert b"interrupted" in err
     trace = load_trace(out)
     assert trace.end["status"] == "interrupted" and len(trace) > 10 and not trace.complete
+
+
+def test_recording_does_not_change_the_run(tmp_path: Path) -> None:
+    # the recorder reads nothing over the (simulated) link that the behaviour does not
+    import bard_lab
+    from bard_lab.behaviors import follow_block
+    from bard_lab.traces import Recorder
+
+    with bard_lab.connect("sim", seed=4, start=(101, "cw")) as plain:
+        run = follow_block(plain, "right", max_s=15)
+        end_plain = (plain.time, plain.truth(), [e.kind for e in run.places])
+    with bard_lab.connect("sim", seed=4, start=(101, "cw")) as robot:
+        with Recorder(robot, tmp_path / "r.csv", log_reads=False) as rec:
+            run = follow_block(rec.robot, "right", max_s=15, on_step=rec.on_step)
+        end_rec = (robot.time, robot.truth(), [e.kind for e in run.places])
+    assert end_rec == end_plain
+    trace = load_trace(tmp_path / "r.csv")
+    assert len(trace) == len(run.samples)
+    assert trace.proximity.tolist() == [list(s.proximity) for s in run.samples]

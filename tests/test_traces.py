@@ -192,6 +192,36 @@ def test_recorder_sample_by_hand_and_truth_flag(tmp_path: Path) -> None:
     robot.close()
 
 
+def test_on_step_logs_the_behaviours_own_readings(tmp_path: Path) -> None:
+    # a controller that averages two reads per step: one row per step, with its readings
+    @dataclass
+    class Step:
+        t_s: float
+        proximity: tuple[int, ...]
+        wheel_counts: tuple[int, int]
+
+    robot = FakeRobot()
+    with Recorder(robot, tmp_path / "steps.csv", log_reads=False) as rec:
+        bot = rec.robot
+        steps = []
+        for _ in range(5):
+            t = bot.time
+            a, b = bot.proximity(), (bot.sleep(0.01), bot.proximity())[1]
+            step = Step(t, tuple((x + y) // 2 for x, y in zip(a, b, strict=True)),
+                        bot.wheel_counts())
+            rec.on_step(step)
+            steps.append(step)
+            bot.set_speed(3, 3)
+            bot.sleep(0.04)
+    trace = load_trace(tmp_path / "steps.csv")
+    assert len(trace) == 5 and robot.reads == 10
+    assert trace.proximity.tolist() == [list(s.proximity) for s in steps]
+    assert trace.t_s.tolist() == pytest.approx([s.t_s for s in steps])
+    assert trace.wheel_counts.tolist() == [list(s.wheel_counts) for s in steps]
+    assert trace.commanded.tolist() == [[0, 0]] + [[3, 3]] * 4  # in force at each step
+    robot.close()
+
+
 # ---- recordings cut short ---------------------------------------------------------------------
 def test_crash_mid_recording_keeps_every_sample(tmp_path: Path) -> None:
     path = tmp_path / "unplugged.csv"

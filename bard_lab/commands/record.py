@@ -13,7 +13,8 @@ or an unplugged robot still leaves a file with every sample taken before the cut
 Behaviours:
 
 - ``follow-wall``: follow the wall on ``--side`` round the office block: past doors, round
-  outside corners and at inside corners (bard_lab.behaviors: follow_wall, turn_corner);
+  outside corners and at inside corners (bard_lab.behaviors.follow_block); one row per
+  control step, with the readings the behaviour used;
 - ``find-wall``: the paper's search (turn, move forward) until a wall is in view, then follow it
   as above for the rest of the time;
 - ``manual``: no behaviour: the motors run at ``--speed LEFT RIGHT`` (default 0 0: the robot
@@ -105,35 +106,6 @@ def _connect(args: argparse.Namespace) -> Any:
     return connect("sim", **options)
 
 
-def go_round(robot: Any, side: str, params: Any = None) -> None:
-    """Follow the wall on ``side`` for ever: past doors, round outside corners (the wall ends
-    for longer than ``door_max_gap_mm``) and inside corners (a wall ahead). Stop it with an
-    exception (the recorder's time limit, Ctrl-C)."""
-    from bard_lab.behaviors import WallFollowParams, follow_wall, turn_corner
-
-    p = params if params is not None else WallFollowParams()
-    follower = None
-    while True:
-        r = follow_wall(robot, side, until={"opening", "wall_ahead"}, max_s=None,
-                        max_mm=1e9, params=p, follower=follower, stop=False)
-        follower = r.follower
-        if r.reason == "opening":
-            gap = follow_wall(robot, side, until={"wall_back", "wall_ahead"}, max_s=None,
-                              max_mm=p.door_max_gap_mm, follower=follower, stop=False)
-            follower = gap.follower
-            if gap.reason == "wall_back":
-                continue  # a door: the wall came back
-            if gap.reason == "wall_ahead":
-                follower = turn_corner(robot, side, "inside", params=p).follower
-                continue
-            follower = turn_corner(robot, side, "outside", travelled_mm=gap.distance_mm,
-                                   params=p).follower
-        elif r.reason == "wall_ahead":
-            follower = turn_corner(robot, side, "inside", params=p).follower
-        else:  # pragma: no cover - follow_wall only stops for the reasons above
-            raise RuntimeError(f"wall following stopped unexpectedly: {r.reason}")
-
-
 class _Progress:
     """A one-line progress display on stderr (redrawn in place on a terminal)."""
 
@@ -179,7 +151,7 @@ def record(args: argparse.Namespace, argv_text: str | None = None) -> tuple[str,
     """Run one recording as the command line asks; returns (path, samples). Raises on errors
     (the trace keeps every sample taken before them)."""
     from bard_lab import khepera
-    from bard_lab.behaviors import WallFollowParams, find_wall
+    from bard_lab.behaviors import WallFollowParams, find_wall, follow_block
     from bard_lab.traces import Recorder
 
     if args.seconds <= 0:
@@ -227,6 +199,7 @@ def record(args: argparse.Namespace, argv_text: str | None = None) -> tuple[str,
 
         with Recorder(robot, args.out, ambient=args.ambient, meta=meta, on_row=on_row) as rec:
             bot = rec.robot
+            extra: dict[str, Any] = {}
             try:
                 if args.behavior == "manual":
                     bot.set_speed(*args.speed)
@@ -235,15 +208,23 @@ def record(args: argparse.Namespace, argv_text: str | None = None) -> tuple[str,
                         bot.sleep(args.period)
                 else:
                     if args.behavior == "find-wall":
-                        find_wall(bot, args.side, params)
-                    go_round(bot, args.side, params)
+                        # one proximity read per search step: each read is a row
+                        found = find_wall(bot, args.side, params)
+                        extra["wall_found"] = bool(found.found)
+                    # wall following averages several reads per step: log its steps instead
+                    rec.log_reads = False
+                    run = follow_block(bot, args.side, max_s=max(0.0, end_s - bot.time),
+                                       params=params, on_step=rec.on_step)
+                    extra["stopped"] = run.reason
+                    extra["places"] = [e.kind for e in run.places]
             except _TimeUp:
-                pass
+                extra["stopped"] = "time_limit"
             finally:
                 try:
                     robot.stop()
                 except Exception:  # noqa: BLE001 - an unplugged robot: the first error matters
                     pass
+            rec.close("complete", **extra)
         return rec.path or args.out, rec.samples
     finally:
         progress.done()
