@@ -69,6 +69,9 @@ def test_find_wall_from_a_pose(tmp_path: Path) -> None:
         (["--world", "nowhere"], "unknown world 'nowhere'"),
         (["--pose", "0", "0", "0"], "pose"),
         (["--calibration", "/nonexistent.json"], "--calibration"),
+        (["--start", "101", "--pose", "600", "680", "0"], "not both"),
+        (["--robot", "/dev/nonexistent-port", "--world", "bard8", "--seed", "2"],
+         "--world, --seed: simulator options, but --robot is the serial port"),
     ],
 )
 def test_bad_options_exit_1_with_a_message(tmp_path: Path, capsys, extra, message) -> None:

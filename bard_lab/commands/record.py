@@ -51,10 +51,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--side", default="right", choices=("left", "right"),
                         help="side the wall is on: right = clockwise round the block, "
                         "left = counter-clockwise (default right)")
-    parser.add_argument("--world", default="bard",
+    parser.add_argument("--world", default=None,
                         help="simulator world: a shipped name (bard, bard8, lshape) or a .json "
                         "file (default bard)")
-    parser.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
+    parser.add_argument("--seed", type=int, default=None, help="simulator seed (default 0)")
     parser.add_argument("--seconds", type=float, default=60.0,
                         help="length of the recording: simulated seconds in the simulator, "
                         "wall-clock seconds on a serial robot (default 60)")
@@ -66,7 +66,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--pose", type=float, nargs=3, default=None,
                         metavar=("X_MM", "Y_MM", "HEADING_DEG"),
                         help="simulator: start at this pose instead of --start")
-    parser.add_argument("--no-noise", dest="noise", action="store_false",
+    parser.add_argument("--no-noise", dest="noise", action="store_false", default=None,
                         help="simulator: turn sensor and motor noise off")
     parser.add_argument("--speed", type=int, nargs=2, default=(0, 0),
                         metavar=("LEFT", "RIGHT"),
@@ -82,6 +82,23 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="a JSON file describing the robot's IR calibration, stored in "
                         "the trace's metadata")
     parser.add_argument("--quiet", action="store_true", help="no progress display")
+
+
+def _check_target(args: argparse.Namespace) -> None:
+    """Simulator options on a serial robot are a mistake; fill in the simulator defaults."""
+    sim_only = {"--world": args.world, "--seed": args.seed, "--start": args.start,
+                "--pose": args.pose, "--no-noise": args.noise}
+    if args.robot != "sim":
+        given = [name for name, value in sim_only.items() if value is not None]
+        if given:
+            raise ValueError(f"{', '.join(given)}: simulator options, but --robot is the serial "
+                             f"port {args.robot!r}")
+        return
+    args.world = "bard" if args.world is None else args.world
+    args.seed = 0 if args.seed is None else args.seed
+    args.noise = True if args.noise is None else args.noise
+    if args.pose is not None and args.start is not None:
+        raise ValueError("give --start OFFICE or --pose X Y HEADING, not both")
 
 
 def _connect(args: argparse.Namespace) -> Any:
@@ -154,6 +171,7 @@ def record(args: argparse.Namespace, argv_text: str | None = None) -> tuple[str,
     from bard_lab.behaviors import WallFollowParams, find_wall, follow_block
     from bard_lab.traces import Recorder
 
+    _check_target(args)
     if args.seconds <= 0:
         raise ValueError(f"--seconds must be positive, got {args.seconds:g}")
     if args.period <= 0:
@@ -232,8 +250,9 @@ def record(args: argparse.Namespace, argv_text: str | None = None) -> tuple[str,
 
 
 def run(args: argparse.Namespace) -> int:
-    argv_text = "bard-lab record " + " ".join(shlex.quote(a) for a in _argv(args))
     try:
+        _check_target(args)
+        argv_text = "bard-lab record " + " ".join(shlex.quote(a) for a in _argv(args))
         path, samples = record(args, argv_text)
     except KeyboardInterrupt:
         print(f"interrupted: the samples taken so far are in {args.out}", file=sys.stderr)
