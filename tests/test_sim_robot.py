@@ -64,6 +64,7 @@ def test_world_by_path(tmp_path):
         ({"pose": (100.0, "a", 0.0)}, ValueError, "pose y_mm must be a number"),
         ({"pose": (100.0, 100.0, math.nan)}, ValueError, "pose heading_deg must be finite"),
         ({"pose": (10.0, 10.0, 0.0)}, ValueError, "over a wall"),
+        ({"pose": (-500.0, 0.0, 0.0)}, ValueError, "outside the walls of world 'bard'"),
         ({"pose": (300.0, 700.0, 0.0), "start": (101, "cw")}, ValueError, "either pose"),
         ({"start": (101, "up")}, ValueError, "heading must be 'cw' or 'ccw'"),
         ({"start": (199, "cw")}, ValueError, "no office 199"),

@@ -105,6 +105,12 @@ class SimRobot(Robot):
         super().__init__()
 
     def _check_clear(self, pose: tuple[float, float, float]) -> None:
+        if self.world.places and not self.world.encloses(pose[0], pose[1]):
+            x0, y0, x1, y1 = self.world.bounds
+            raise ValueError(
+                f"pose {pose} is outside the walls of world {self.world.name!r} "
+                f"(x {x0:g}..{x1:g} mm, y {y0:g}..{y1:g} mm)"
+            )
         clearance = self.world.clearance_mm(pose[0], pose[1])
         if clearance < khepera.RADIUS_MM - 1e-6:
             raise ValueError(

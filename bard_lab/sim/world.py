@@ -502,6 +502,16 @@ class World:
                 return p.office
         return None
 
+    def encloses(self, x_mm: float, y_mm: float) -> bool:
+        """True if walls surround the point: rays in 16 directions from it all meet a wall.
+        Example: ``World.load("bard").encloses(-500, 0) is False``."""
+        for k in range(16):
+            a = 2 * math.pi * (k + 0.5) / 16
+            u = (math.cos(a), math.sin(a))
+            if not any(_ray_hit((x_mm, y_mm), u, p, q) is not None for p, q in self.walls):
+                return False
+        return True
+
     def clearance_mm(self, x_mm: float, y_mm: float) -> float:
         """Distance from the point to the nearest wall, mm."""
         return min(_seg_point_dist((x_mm, y_mm), a, b) for a, b in self.walls)
