@@ -13,7 +13,9 @@ Targets (issue 5): at least 99 % success on each world; the default demo under 2
 from __future__ import annotations
 
 import argparse
+import os
 import random
+import resource
 import subprocess
 import sys
 import tempfile
@@ -63,17 +65,25 @@ def run_world(name: str, missions: int, base_seed: int) -> dict:
             "failures": failures}
 
 
-def time_demo() -> float:
-    """Wall time of the default `bard-lab demo`, in a fresh interpreter (imports included)."""
+def time_demo(runs: int = 3) -> tuple[float, float]:
+    """Best wall time and CPU time of the default `bard-lab demo`, each run in a fresh
+    interpreter (imports included). The best of ``runs`` is the least disturbed by other
+    work on the machine."""
+    walls, cpus = [], []
     with tempfile.TemporaryDirectory() as tmp:
         plot = Path(tmp) / "demo.png"
-        t0 = time.perf_counter()
-        done = subprocess.run([sys.executable, "-m", "bard_lab.cli", "demo", "--plot", str(plot)],
-                              capture_output=True, text=True, check=False)
-        wall = time.perf_counter() - t0
-        if done.returncode != 0 or not plot.exists():
-            raise SystemExit(f"the default demo failed:\n{done.stdout}\n{done.stderr}")
-    return wall
+        for _ in range(runs):
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t0 = time.perf_counter()
+            done = subprocess.run(
+                [sys.executable, "-m", "bard_lab.cli", "demo", "--plot", str(plot)],
+                capture_output=True, text=True, check=False)
+            walls.append(time.perf_counter() - t0)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
+            if done.returncode != 0 or not plot.exists():
+                raise SystemExit(f"the default demo failed:\n{done.stdout}\n{done.stderr}")
+    return min(walls), min(cpus)
 
 
 def main() -> None:
@@ -94,7 +104,9 @@ def main() -> None:
               f"{mean_wall:>15.3f}", flush=True)
         for line in r["failures"][:5]:
             print(f"    failed: {line}")
-    print(f"default demo (bard-lab demo, fresh interpreter): {time_demo():.2f} s wall")
+    wall, cpu = time_demo()
+    print(f"default demo (bard-lab demo, fresh interpreter, best of 3): {wall:.2f} s wall, "
+          f"{cpu:.2f} s CPU; load average {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":

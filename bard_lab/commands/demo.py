@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: quicker to import, nothing to close
 
     import bard_lab
     from bard_lab.mission import MissionError, deliver, plot_run
@@ -75,8 +75,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         robot.close()
     if log is not None:
-        ax = plot_run(log)
-        ax.figure.savefig(args.plot, dpi=100)
-        plt.close(ax.figure)
+        figure = Figure(figsize=(7, 6))
+        plot_run(log, figure.subplots())
+        figure.savefig(args.plot, dpi=100)
         print(f"saved a picture of the run to {args.plot}")
     return code
