@@ -134,8 +134,9 @@ class ThresholdTuner(widgets.VBox):
         self.detected = list(self.detector(list(run.readings), self.threshold.value))
         self.result = detect.match_openings(self.detected, run.truth, self.tolerance_mm,
                                             run.distance_mm)
-        self.scores.value = self._scores_html()
+        # the plot first, then the scores: a page that shows the new scores has the new plot
         self.image.value = _fig_png(self.figure())
+        self.scores.value = self._scores_html()
         self.renders += 1
 
     def _scores_html(self) -> str:

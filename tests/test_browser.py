@@ -31,6 +31,9 @@ SCREENSHOTS = ROOT / "build" / "screenshots"
 CHROMIUM = Path("/usr/bin/chromium")
 LAUNCH_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
                "--disable-component-update", "--disable-sync", "--no-first-run"]
+PRESSES = 20
+KERNEL_IDLE = ("() => [...document.querySelectorAll('.jp-StatusBar-TextItem')]"
+               ".some(e => /\\| Idle/.test(e.textContent))")
 SCORE_IDS = ("detections", "tp", "fp", "missed", "precision", "recall", "f1")
 
 
@@ -142,9 +145,7 @@ def test_threshold_slider_updates_scores_and_plot(jupyterlab):
             page.goto(f"{base}/lab/tree/{NOTEBOOK.name}?token={token}")
             page.wait_for_selector(".jp-Notebook .jp-Cell", timeout=90_000)
             # the kernel is started and idle (the status bar says so)
-            page.wait_for_function(
-                "() => [...document.querySelectorAll('.jp-StatusBar-TextItem')]"
-                ".some(e => /\\| Idle/.test(e.textContent))", timeout=90_000)
+            page.wait_for_function(KERNEL_IDLE, timeout=90_000)
             _run_all_cells(page)
             page.wait_for_selector("#bard-tuner-f1", timeout=120_000)
             # every cell has run: no prompt still shows [*]
@@ -160,14 +161,17 @@ def test_threshold_slider_updates_scores_and_plot(jupyterlab):
 
             handle = page.locator(".bard-tuner .widget-slider .noUi-handle").first
             handle.focus()
-            for _ in range(12):  # 12 steps of 10 counts up
-                page.keyboard.press("ArrowRight")
+            # 20 steps of 10 counts down: a low threshold lets drift and noise through, so the
+            # count and the scores must change (higher ones can sit on a plateau of best F1)
+            for _ in range(PRESSES):
+                page.keyboard.press("ArrowLeft")
             # the kernel has caught up with the last key press: the scores are for the new value
-            target = start + 12 * 10
+            target = start - PRESSES * 10
             page.wait_for_function(
                 "(t) => { const e = document.getElementById('bard-tuner-threshold');"
                 " return e && e.textContent.trim() === String(t); }", arg=target, timeout=60_000)
             assert handle.get_attribute("aria-valuenow").startswith(str(target))
+            page.wait_for_function(KERNEL_IDLE, timeout=60_000)
             page.wait_for_function(
                 "(old) => { const e = document.querySelector('.bard-tuner img.bard-tuner-plot');"
                 " return e && e.getAttribute('src') !== old && e.complete; }",
