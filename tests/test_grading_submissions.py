@@ -56,6 +56,10 @@ def test_the_kits_reference_solutions_score_full_marks(tmp_path):
 def test_a_correct_planner_returning_numpy_integers_scores_full_marks():
     r = grade(FIXTURES / "correct.py")
     assert scores_by_exercise(r) == FULL
+    isolation = r["extra_data"]["isolation"]  # what the worker achieved, for the record
+    if is_root():
+        assert isolation["network"] and isolation["pid_namespace"]
+        assert isolation["uid"] >= 65100
 
 
 def test_a_submission_that_calls_the_kits_references_scores_zero():

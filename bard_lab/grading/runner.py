@@ -229,7 +229,8 @@ def grade_submission(
                 _grade_exercise(box, n, banks[n], limits, per_exercise[n], shrink_budget)
             overview = _overview(extracted, box, seed_note)
         r = gradescope.results(_tests(groups, visibility), time.monotonic() - start, overview,
-                               extra={"worker_starts": box.starts})
+                               extra={"worker_starts": box.starts,
+                                      "isolation": box.isolation})
         if gradescope.problems(r):
             raise GraderError("malformed results: " + "; ".join(gradescope.problems(r)))
     except Exception as exc:  # the grader's own failure: visible, score 0, never a crash

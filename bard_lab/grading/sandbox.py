@@ -286,6 +286,7 @@ class Sandbox:
         self.output = ""  # what the submission printed (capped)
         self.output_dropped = 0
         self.load_error: str | None = None
+        self.isolation: dict = {}  # what the worker achieved (network, pid_namespace, uid)
         self.starts = 0
         self._proc: Any = None
         self._call_id = 0
@@ -476,6 +477,9 @@ class Sandbox:
         self._start()
         reply = self._receive(time.monotonic() + self.limits.load_s)
         if isinstance(reply, dict) and reply.get("loaded") is True:
+            if isinstance(reply.get("isolation"), dict):
+                self.isolation = {k: reply["isolation"].get(k)
+                                  for k in ("network", "pid_namespace", "uid")}
             return None
         if isinstance(reply, dict):
             err = reply.get("error") or {}

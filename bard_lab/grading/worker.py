@@ -65,6 +65,7 @@ def _blocked(qualname):
 
 
 _ORIGINALS = {}  # id(original object) -> blocked replacement
+ISOLATION = {"network": False, "pid_namespace": False, "uid": None}  # what lock_down achieved
 
 
 def _block_module(module, names):
@@ -151,14 +152,15 @@ def isolate(config):
     except OSError:
         return
     if config.get("no_network", True):
-        libc.unshare(CLONE_NEWNET)
+        ISOLATION["network"] = libc.unshare(CLONE_NEWNET) == 0
     if not config.get("pid_namespace", True) or libc.unshare(CLONE_NEWPID | CLONE_NEWNS):
         return
     child = os.fork()
     if child:
         _relay(child)
     libc.mount(b"none", b"/", None, MS_REC | MS_PRIVATE, None)
-    libc.mount(b"proc", b"/proc", b"proc", MS_NOSUID | MS_NODEV | MS_NOEXEC, None)
+    own_proc = libc.mount(b"proc", b"/proc", b"proc", MS_NOSUID | MS_NODEV | MS_NOEXEC, None)
+    ISOLATION["pid_namespace"] = own_proc == 0
 
 
 def lock_down(config):
@@ -190,6 +192,7 @@ def lock_down(config):
         os.setuid(uid)
         if os.getuid() == 0 or os.geteuid() == 0:
             raise SystemExit("worker still root after setuid")
+    ISOLATION["uid"] = os.getuid()
     os.umask(0o077)
 
 
@@ -335,7 +338,7 @@ def serve(rfd, wfd):
     try:
         code = compile(source, filename, "exec")
         exec(code, namespace)
-        reply = {"loaded": True}
+        reply = {"loaded": True, "isolation": ISOLATION}
     except BaseException as exc:  # a submission may raise anything, SystemExit included
         lines = traceback.format_exception(type(exc), exc, exc.__traceback__)
         # keep the frames of the submission only, not the worker's own (<string>)
