@@ -1,0 +1,410 @@
+"""How the mission's robot gets round the office block: the corridor driver.
+
+:func:`bard_lab.mission.deliver` decides *where* to go (the map, the planner, the checks);
+:class:`CorridorDriver` does the driving, one place at a time, on the Robot API only, so it runs
+on the simulator and on a Khepera over the serial link alike.
+
+Following the wall. The side reading rises steeply as the wall gets closer (in the simulator's
+calibrated model, about 800 counts at 24 mm of clear space and 300 at 30 mm on the right side;
+the left sensor is weaker), so a reading alone is a poor guide to the robot's angle. The driver
+therefore steers to an *odometry heading*: the direction the wall runs (``wall_deg``), turned
+towards or away from the wall in proportion to how far the side reading is from its target,
+within ``max_angle_deg``. The wheels are not quite equal, so odometry drifts by a few degrees
+every 10 cm; ``wall_deg`` is re-learnt all the time as the mean heading over the last
+``learn_mm`` of following.
+
+Finding places. The paper's idea (McClarigan & Harlan, BARD (2000)): a door or a corner makes
+the side reading fall faster than drift does. The streaming
+:class:`bard_lab.detect.OpeningDetector` is fed one side reading every ``sample_mm`` of travel,
+so the drop it sees does not depend on the speed or the control rate; a reading that has slid
+below ``low_counts`` without a big drop counts as well. An opening is confirmed when the side
+reading is low within ``noise_gap_mm`` (otherwise it was noise, and following goes on), then
+crossed on a held course until the wall is back: a door if that happens within a door's length,
+a corner if not, or if the corridor's far wall comes up ahead. The map says what comes next, and
+the driver uses it where the sensors cannot tell: an inside corner is a wall ahead, or (when a
+door follows it at once and the wall ahead is too short to see) the end of the side wall; a wall
+ahead where the map has no inside corner is a door's jamb, so the robot turns a little away.
+
+Example:
+    >>> import bard_lab
+    >>> from bard_lab.corridor import CorridorDriver, DriveParams
+    >>> robot = bard_lab.connect("sim", start=(101, "cw"))                     # doctest: +SKIP
+    >>> driver = CorridorDriver(robot, robot.world, DriveParams(speed_units=6))  # doctest: +SKIP
+    >>> bard_lab.deliver(robot, [103], 101, "cw", driver=driver).places        # doctest: +SKIP
+    ['A', '102', 'B', '103']
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from .mission import DeadlineReached, MissionError, Sighting
+from .topomap import Node
+
+
+@dataclass(frozen=True)
+class DriveParams:
+    """Every number of the corridor driver, in sensor counts, Khepera speed units, mm and
+    degrees (see the module docstring for how they are used). Change one with
+    ``DriveParams(target_counts=700)`` or ``dataclasses.replace(params, ...)``."""
+
+    speed_units: int = 8
+    target_counts: int = 800
+    deg_per_count: float = 0.016    # side error -> angle to the wall (degrees per count)
+    max_angle_deg: float = 8.0       # never aim more than this off the wall's direction
+    near_counts: int = 600           # 45-degree reading: nose closing in, aim away
+    units_per_deg: float = 0.5       # heading error -> steering (speed units per degree)
+    learn_mm: float = 60.0          # the wall's direction: mean heading over this distance
+    learn_min_counts: int = 0        # ... of following with the side reading in this range
+    learn_max_counts: int = 1024
+    max_turn_units: int = 3
+    front_counts: int = 450          # a wall ahead (an inside corner, or the corridor's end)
+    sample_mm: float = 6.0
+    settle_mm: float = 15.0          # follow this far before looking for openings
+    threshold_counts: float = 150.0
+    rearm_counts: float = 200.0      # the side wall is back at this reading
+    low_counts: int = 100            # an opening is confirmed when the side reading is below
+    noise_gap_mm: float = 25.0       # an opening not confirmed within this is noise
+    door_min_mm: float = 45.0        # a door's opening is at least this long ...
+    door_max_mm: float = 110.0       # ... and at most this; longer ones are corners
+    door_slack: float = 1.35         # where the map has a door, allow this times door_max_mm
+    corner_advance_mm: float = 45.0  # at an outside corner: from the confirmation to the turn
+    seek_angle_deg: float = 8.0      # looking for the wall: aim this much towards it
+    cross_angle_deg: float = 10.0    # crossing an opening: the same, to meet a door's far side
+    clear_deg: float = 15.0          # a wall ahead at a door's far side: turn this much away
+    clear_retries: int = 2           # ... at most this many times before calling it a corner
+    inside_stop_counts: int = 750    # at an inside corner, creep up until the front reads this
+    creep_mm: float = 30.0           # ... or at most this far
+    inside_back_mm: float = 40.0     # an inside corner found where the side wall ends: back up
+    enter_mm: float = 100.0          # from the corridor into an office (stops at a wall)
+    office_wall_counts: int = 600
+    exit_extra_mm: float = 0.0       # back out this much further than the robot went in
+    seek_retries: int = 2            # not found: turn ``seek_turn_deg`` towards it, try again
+    seek_turn_deg: float = 12.0
+    seek_mm: float = 150.0           # furthest to drive looking for a wall
+    stall_s: float = 2.0             # wheels still this long while driving: stuck
+    lost_mm: float = 200.0           # following with no wall in view this far: lost
+
+
+class CorridorDriver:
+    """Moves a robot round the office block for :func:`bard_lab.mission.deliver`, on the
+    Robot API only: follows the block wall on one side, finds the next door or corner with the
+    streaming opening detector (or a wall ahead: an inside corner), measures the opening by
+    holding its course until the wall is back, turns corners, stops in a door, enters and
+    leaves offices, and turns round.
+
+    Between actions the robot is in the corridor beside the block, facing along it.
+    ``trajectory_mm`` collects (t_s, x_mm, y_mm) in the simulator.
+    """
+
+    def __init__(self, robot: Any, world: Any = None, params: DriveParams | None = None) -> None:
+        from . import khepera
+        from .detect import OpeningDetector
+
+        self.robot, self.p = robot, params or DriveParams()
+        self.k, self.detector_class = khepera, OpeningDetector
+        self.labels: list[str] = []
+        self.trajectory_mm: list[tuple[float, float, float]] = []
+        self.truth = getattr(robot, "truth", None)
+        self.last: Sighting | None = None
+        self.wall_deg = 0.0  # the odometry heading of the wall being followed
+        self.confirmed_mm = 0.0  # from the detection to the confirmation of the last opening
+        self.inside_at_wall_end = False  # stopped at an inside corner where the side wall ends
+        self.stall_mm = 0.0  # the odometer when it last moved, and since when
+        self.stall_since_s: float | None = None
+        self.entered_mm = 0.0  # how far the robot drove into the office it is in
+        self.after_inside_turn = False  # just turned an inside corner: a door may start here
+
+    # ---- sensing and bookkeeping -------------------------------------------------------------
+    def _read(self, side: str) -> tuple[int, int, int]:
+        """(side 90, side 45, front) readings."""
+        prox = self.robot.proximity()
+        s, d = (5, 4) if side == "right" else (0, 1)
+        self._record(side)
+        return prox[s], prox[d], max(prox[2], prox[3])
+
+    def _record(self, side: str | None = None) -> None:
+        """Log the pose, and what the ground truth shows beside the robot (simulator only)."""
+        if self.truth is not None:
+            t = self.truth()
+            self.trajectory_mm.append((self.robot.time, t.x_mm, t.y_mm))
+            if side is not None:
+                self.labels.append(getattr(t, side))
+
+    def _odometer_mm(self) -> float:
+        left, right = self.robot.wheel_counts()
+        return (left + right) / 2 * self.k.MM_PER_PULSE
+
+    def _check_time(self, deadline_s: float, doing: str) -> None:
+        """Raise when the deadline has passed, or the robot has not gone 2 mm for
+        ``stall_s`` while driving (it is pushing against a wall)."""
+        now = self.robot.time
+        if now > deadline_s:
+            self.robot.stop()
+            raise DeadlineReached(f"still {doing}", expected="the next place", seen=doing)
+        travel_mm = self._odometer_mm()
+        if self.stall_since_s is None or abs(travel_mm - self.stall_mm) > 2.0:
+            self.stall_mm, self.stall_since_s = travel_mm, now
+        elif now - self.stall_since_s > self.p.stall_s:
+            self.robot.stop()
+            raise MissionError(
+                f"stuck while {doing}: the robot has not moved for {self.p.stall_s:g} s "
+                "(pushing against a wall?)", expected="the robot moving", seen="no wheel motion")
+
+    def _heading_deg(self) -> float:
+        """The heading from the wheel encoders (odometry), degrees counter-clockwise."""
+        left, right = self.robot.wheel_counts()
+        return math.degrees((right - left) * self.k.MM_PER_PULSE / self.k.WHEEL_BASE_MM)
+
+    def _steer(self, aim_deg: float) -> tuple[int, int]:
+        """Speeds that turn the robot to the odometry heading ``aim_deg``."""
+        p = self.p
+        error = (aim_deg - self._heading_deg() + 180.0) % 360.0 - 180.0
+        turn = max(-p.max_turn_units, min(p.max_turn_units, round(p.units_per_deg * error)))
+        return p.speed_units - turn, p.speed_units + turn
+
+    def _aim_deg(self, side: str, reading: int, diagonal: int) -> float:
+        """Where to point: along the wall, turned away from it in proportion to how much
+        the side reading is above the target (towards it when below), within
+        ``max_angle_deg``; fully away when the 45-degree sensor shows the nose closing in
+        (with the side reading near the target too: a door's jamb alone lights the 45)."""
+        p = self.p
+        closing_in = diagonal > p.near_counts and reading > p.target_counts * 3 // 4
+        away = p.max_angle_deg if closing_in else max(
+            -p.max_angle_deg, min(p.max_angle_deg, p.deg_per_count * (reading - p.target_counts)))
+        return self.wall_deg + (away if side == "right" else -away)
+
+    # ---- the driving loops -----------------------------------------------------------------
+    def _follow(self, side: str, deadline_s: float, resume: bool = False) -> str:
+        """Follow the wall until an opening starts ("opening") or a wall is ahead ("ahead").
+        With ``resume`` (going on after a blip), a side reading already below ``low_counts``
+        is an opening too: the detector's previous reading was taken before the blip."""
+        p = self.p
+        detector = self.detector_class(p.threshold_counts, p.rearm_counts)
+        fed_mm = seen_mm = last_mm = start_mm = self._odometer_mm()
+        first = True
+        while True:
+            self._check_time(deadline_s, f"following the wall on the {side}")
+            reading, diagonal, front = self._read(side)
+            now_mm = self._odometer_mm()
+            if front >= p.front_counts:
+                self.robot.stop()
+                return "ahead"
+            settled = resume or now_mm - start_mm >= p.settle_mm  # past a door's jamb
+            if reading < p.low_counts and (resume or (settled and not first)):
+                return "opening"  # a slow fall the detector missed, or still in an opening
+            if not settled:
+                pass
+            elif first or now_mm - fed_mm >= p.sample_mm:
+                first, fed_mm = False, now_mm
+                if detector.update(reading):
+                    return "opening"
+            if p.learn_min_counts <= reading < p.learn_max_counts:
+                # the odometry heading drifts (the wheels slip): re-learn where the wall runs
+                # as the average heading over the last ``learn_mm`` of following, while the
+                # wall is near the set-point (so the robot is running along it)
+                weight = min(1.0, (now_mm - last_mm) / p.learn_mm)
+                error = (self._heading_deg() - self.wall_deg + 180.0) % 360.0 - 180.0
+                self.wall_deg += weight * error
+            last_mm = now_mm
+            if reading >= p.rearm_counts:
+                seen_mm = now_mm
+            elif now_mm - seen_mm > p.lost_mm:
+                self.robot.stop()
+                raise MissionError(
+                    f"lost the wall on the {side}: not seen for {p.lost_mm:g} mm",
+                    expected=f"the block wall on the {side}", seen=f"side reading {reading}")
+            self.robot.set_speed(*self._steer(self._aim_deg(side, reading, diagonal)))
+
+    def _straight(self, side: str, deadline_s: float, max_mm: float, doing: str,
+                  until_low: bool = False, towards_deg: float = 0.0) -> tuple[str, float]:
+        """Hold the course until the side wall is in view ("wall"; with ``until_low``: until
+        the side reading is below ``low_counts``, "low"), a wall is ahead ("ahead") or
+        ``max_mm`` is driven ("far"), aiming ``towards_deg`` off the wall's direction towards
+        it. Returns why, and the distance driven."""
+        p = self.p
+        start_mm = self._odometer_mm()
+        aim_deg = self.wall_deg + (-towards_deg if side == "right" else towards_deg)
+        while True:
+            self.robot.set_speed(*self._steer(aim_deg))
+            self._check_time(deadline_s, doing)
+            reading, _, front = self._read(side)
+            gone_mm = self._odometer_mm() - start_mm
+            side_why = ("low" if reading < p.low_counts else "") if until_low else (
+                "wall" if reading >= p.rearm_counts else "")
+            why = (side_why or ("ahead" if front >= p.front_counts else "")
+                   or ("far" if gone_mm >= max_mm else ""))
+            if why:
+                self.robot.stop()
+                return why, gone_mm
+
+    # ---- actions for deliver() ---------------------------------------------------------------
+    def start(self, side: str, deadline_s: float) -> None:
+        """The robot starts beside its office's door, facing along the block."""
+        self.wall_deg = self._heading_deg()
+        self._record()
+
+    def find_place(self, side: str, node: Node, deadline_s: float) -> Sighting:
+        """Follow the wall to the next place (the map says ``node`` comes next) and judge it:
+        an opening whose wall comes back within a door's length is a door; a longer one, or
+        one that runs into a wall ahead before a door's length, is a corner; a wall ahead
+        while following is an inside corner. Where the map has an inside corner, the end of
+        the side wall is taken as the corner too (a door may follow it at once, so the wall
+        ahead can be too short for the front sensors)."""
+        p, kind = self.p, node.kind
+        inside = kind == "corner" and node.inside
+        if self.after_inside_turn:
+            self.after_inside_turn = False
+            reading, _, _ = self._read(side)
+            if reading < p.rearm_counts:  # a door starts right after the inside corner
+                return self._measure(side, kind, deadline_s)
+        why, _ = self._straight(side, deadline_s, p.seek_mm, "looking for the wall",
+                                towards_deg=p.seek_angle_deg)
+        for _ in range(p.seek_retries):  # the paper's FindWall: turn towards it, go on
+            if why != "far":
+                break
+            self.wall_deg += -p.seek_turn_deg if side == "right" else p.seek_turn_deg
+            why, _ = self._straight(side, deadline_s, p.seek_mm, "looking for the wall",
+                                    towards_deg=p.seek_angle_deg)
+        if why == "far":
+            raise MissionError(f"lost the wall on the {side}: not seen within {p.seek_mm:g} mm",
+                               expected=f"the block wall on the {side}", seen="no wall")
+        resume, clearings = False, 0
+        while True:
+            self.labels = []
+            if why == "ahead" or self._follow(side, deadline_s, resume) == "ahead":
+                if inside or clearings >= p.clear_retries:
+                    return Sighting("corner", 0.0, frozenset(self.labels[-10:]))
+                # the map has no inside corner here: a door's jamb or the corridor's far
+                # wall is ahead, so turn a little away from the wall side and go on
+                clearings, why, resume = clearings + 1, "", False
+                self.wall_deg += p.clear_deg if side == "right" else -p.clear_deg
+                self._turn_to(self.wall_deg)
+                continue
+            if inside:  # the side wall may have ended where the map has an inside corner
+                why, self.confirmed_mm = self._straight(
+                    side, deadline_s, p.noise_gap_mm, "checking an opening", until_low=True)
+                if why != "far":
+                    self.inside_at_wall_end = why == "low"
+                    return Sighting("corner", 0.0, frozenset(self.labels[-10:]))
+                resume, why = True, ""
+                continue
+            sighting = self._measure(side, kind, deadline_s)
+            if sighting is not None:
+                return sighting
+            resume = True
+
+    def _measure(self, side: str, kind: str, deadline_s: float) -> Sighting | None:
+        """Cross an opening the detector has just reported. It is confirmed when the side
+        reading falls below ``low_counts`` within ``noise_gap_mm`` (else it was noise: None),
+        and ends when the wall is back, a wall is ahead, or it is longer than any door."""
+        p = self.p
+        self.labels = []
+        why, gap_mm = self._straight(side, deadline_s, p.noise_gap_mm, "crossing an opening",
+                                     until_low=True)
+        if why == "far":
+            return None
+        self.confirmed_mm = gap_mm
+        if why == "low":
+            longest_mm = p.door_max_mm * (p.door_slack if kind == "office" else 1.0)
+            why, more_mm = self._straight(side, deadline_s, longest_mm - gap_mm,
+                                          "crossing an opening",
+                                          towards_deg=p.cross_angle_deg if kind == "office" else 0)
+            gap_mm += more_mm
+        labels = frozenset(self.labels)
+        if why == "wall":
+            self.last = Sighting("office", gap_mm, labels)
+        elif why == "ahead" and kind == "office" and gap_mm >= p.door_min_mm:
+            # a door's far side (its jamb, or an inside corner just after it) ahead: turn a
+            # little away from it, to follow on
+            self.last = Sighting("office", gap_mm, labels)
+            self._turn_to(self._heading_deg() + (p.clear_deg if side == "right" else -p.clear_deg))
+        else:
+            self.last = Sighting("corner", gap_mm, labels)
+        return self.last
+
+    def turn_corner(self, side: str, sighting: Sighting, deadline_s: float) -> set[str]:
+        """Round the corner just found: towards ``side`` at an outside corner (the wall
+        ended), away from it at an inside one (a wall ahead). Returns what the ground truth
+        showed beside the robot meanwhile (simulator only)."""
+        self.labels = []
+        clockwise = -1.0 if side == "right" else 1.0  # turning towards the wall side
+        if sighting.gap_mm == 0.0:
+            if self.inside_at_wall_end:  # back up level with the corridor beyond the corner
+                back_mm = self.p.inside_back_mm + self.confirmed_mm
+                self.robot.move_forward(-back_mm, self.p.speed_units)
+            else:
+                self._creep(side, deadline_s)
+            self.inside_at_wall_end = False
+            self.wall_deg -= 90.0 * clockwise
+            self.after_inside_turn = True
+            seen = set(self.labels)
+            self._turn_to(self.wall_deg)
+            self._record()
+            return seen
+        else:
+            back_mm = sighting.gap_mm - self.confirmed_mm  # driven since the confirmation
+            self.robot.move_forward(self.p.corner_advance_mm - back_mm, self.p.speed_units)
+            self._record(side)
+            self.wall_deg += 90.0 * clockwise
+        self._turn_to(self.wall_deg)
+        self._record(side)
+        return set(self.labels)
+
+    def _turn_to(self, heading_deg: float) -> None:
+        """Spin on the spot to the odometry heading ``heading_deg`` (the shorter way)."""
+        turn = (heading_deg - self._heading_deg() + 180.0) % 360.0 - 180.0
+        if turn > 0:
+            self.robot.turn_left(turn, self.p.speed_units)
+        elif turn < 0:
+            self.robot.turn_right(-turn, self.p.speed_units)
+
+    def _creep(self, side: str, deadline_s: float) -> None:
+        """Up to the wall ahead, until a front sensor reads ``inside_stop_counts``."""
+        p = self.p
+        start_mm = self._odometer_mm()
+        self.robot.set_speed(p.speed_units // 2, p.speed_units // 2)
+        while self._read(side)[2] < p.inside_stop_counts:
+            self._check_time(deadline_s, "creeping up to an inside corner")
+            if self._odometer_mm() - start_mm >= p.creep_mm:
+                break
+        self.robot.stop()
+
+    def stop_at_door(self, side: str, deadline_s: float) -> None:
+        """Drive back from the far end of the door just measured to its middle: the edges
+        were seen by the side sensor, which is ahead of the robot's centre."""
+        last = self.last if self.last is not None and self.last.kind == "office" else None
+        if last is not None:
+            ahead_mm = self.k.SENSOR_POSES[self.k.RIGHT_SIDE].x_mm
+            self.robot.move_forward(-(last.gap_mm / 2 - ahead_mm), self.p.speed_units)
+        self.last = None
+        self._record()
+
+    def enter_office(self, side: str, deadline_s: float) -> None:
+        """Turn square to the door and drive in, stopping short of a wall ahead."""
+        p = self.p
+        self._turn_to(self.wall_deg + (-90.0 if side == "right" else 90.0))
+        start_mm = self._odometer_mm()
+        self.robot.set_speed(p.speed_units, p.speed_units)
+        while self._odometer_mm() - start_mm < p.enter_mm:
+            self._check_time(deadline_s, "entering an office")
+            prox = self.robot.proximity()
+            self._record()
+            if max(prox[2], prox[3]) >= p.office_wall_counts:
+                break
+        self.robot.stop()
+        self.entered_mm = self._odometer_mm() - start_mm
+
+    def exit_office(self, side: str, deadline_s: float) -> None:
+        """Back out the way the robot came in and face along the corridor again."""
+        self.robot.move_forward(-(self.entered_mm + self.p.exit_extra_mm), self.p.speed_units)
+        self._turn_to(self.wall_deg)
+        self._record()
+
+    def turn_round(self, side: str, deadline_s: float) -> None:
+        """Turn 180 degrees in the corridor; the block is then on ``side``."""
+        self.wall_deg += 180.0
+        self._turn_to(self.wall_deg)
+        self._record()
