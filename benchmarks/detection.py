@@ -1,0 +1,143 @@
+"""The opening detector: pick the threshold on the shipped traces, then score it on fresh runs.
+
+1. Picking: the wall-following traces of the default world shipped in ``data/`` (made by the
+   simulator, see data/README.md) are swept over thresholds with
+   :func:`bard_lab.detect.sweep_thresholds`; the threshold is the middle of the widest plateau
+   of best F1 (:func:`bard_lab.detect.best_threshold`). If no trace is there, fresh recordings
+   with the picking seeds are used instead (and the report says so).
+2. Testing: new recordings, never used for picking: new seeds on the default world ("bard"),
+   and a world not used for picking ("bard8"), both directions, noise on. Each is a run of
+   :func:`bard_lab.behaviors.follow_block` (the robot goes round the block, turning the
+   corners); the side sensor's readings are scored against the true door and corner openings
+   from the simulator's ground truth, matched within ``--tolerance-mm`` of travel.
+
+Target: F1 at least 0.98 on the test recordings. Usage:
+``python benchmarks/detection.py [--seeds 8] [--seconds 60] [--tolerance-mm 40]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import os
+import time
+
+import bard_lab
+from bard_lab.behaviors import WallFollowParams, follow_block
+from bard_lab.detect import (
+    LabelledRun,
+    best_threshold,
+    detect_openings,
+    match_openings,
+    opening_starts,
+    sweep_thresholds,
+    travel_mm,
+)
+from bard_lab.sim.world import World
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+THRESHOLDS = list(range(50, 701, 25))
+PICK_WORLD, TEST_WORLDS = "bard", ("bard", "bard8")
+PICK_SEEDS = range(0, 8)
+TEST_SEED_BASE = 5000
+
+
+def record(world: str, seed: int, heading: str, seconds: float) -> LabelledRun:
+    """One fresh run round the block; the side sensor, travel and true opening starts."""
+    w = World.load(world)
+    robot = bard_lab.connect("sim", world=w, seed=seed, start=(w.offices[0], heading))
+    side = "right" if heading == "cw" else "left"
+    labels: list[str] = []
+    run = follow_block(robot, side, max_s=seconds,
+                       on_step=lambda s: labels.append(getattr(robot.truth(), side)))
+    robot.close()
+    sensor = 5 if side == "right" else 0
+    readings = [s.proximity[sensor] for s in run.samples]
+    distance = travel_mm([s.wheel_counts for s in run.samples])
+    return LabelledRun(readings, distance, opening_starts(labels),
+                       f"{world} seed {seed} {heading}")
+
+
+def shipped_runs() -> list[LabelledRun]:
+    """The shipped wall-following traces of the picking world, as labelled runs."""
+    from bard_lab.traces import load_trace
+
+    runs = []
+    for path in sorted(glob.glob(os.path.join(ROOT, "data", "follow_*.csv"))):
+        trace = load_trace(path)
+        if trace.meta.get("world") != PICK_WORLD or not trace.has_truth:
+            continue
+        side = "left" if "left" in os.path.basename(path) else "right"
+        runs.append(trace.labelled_run(side))
+        runs[-1] = LabelledRun(runs[-1].readings, runs[-1].distance_mm, runs[-1].truth,
+                               os.path.relpath(path, ROOT))
+    return runs
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=8, help="test seeds per world/direction")
+    parser.add_argument("--seconds", type=float, default=60.0, help="simulated s per run")
+    parser.add_argument("--tolerance-mm", type=float, default=40.0)
+    args = parser.parse_args()
+    t0 = time.perf_counter()
+    default = WallFollowParams().opening_threshold_counts
+
+    pick = shipped_runs()
+    source = "shipped traces: " + ", ".join(r.name for r in pick)
+    if not pick:
+        pick = [record(PICK_WORLD, s, h, args.seconds) for s in PICK_SEEDS for h in ("cw", "ccw")]
+        source = f"no shipped traces; fresh {PICK_WORLD} recordings, seeds {list(PICK_SEEDS)}"
+    rows = sweep_thresholds(pick, THRESHOLDS, args.tolerance_mm)
+    chosen = best_threshold(rows)
+    print(f"picking on {source}")
+    print(f"{sum(len(r.truth) for r in pick)} true openings; sweep (threshold: P / R / F1):")
+    for row in rows:
+        mark = " <- picked" if row.threshold == chosen else ""
+        print(f"  {row.threshold:5.0f}: {row.precision:.3f} / {row.recall:.3f} / {row.f1:.3f}"
+              f"  (tp {row.true_positives}, fp {row.false_positives}, "
+              f"missed {row.missed}){mark}")
+    print(f"picked threshold {chosen:g} counts (the behaviours' default is {default:g})")
+
+    print(f"\ntesting on fresh recordings: seeds {TEST_SEED_BASE}..."
+          f"{TEST_SEED_BASE + args.seeds - 1}, both directions, {args.seconds:g} s each")
+    for thr, label in ((chosen, "picked"), (default, "default")):
+        total_tp = total_fp = total_fn = 0
+        for world in TEST_WORLDS:
+            tp = fp = fn = 0
+            for seed in range(TEST_SEED_BASE, TEST_SEED_BASE + args.seeds):
+                for heading in ("cw", "ccw"):
+                    run = _cache(world, seed, heading, args.seconds)
+                    m = match_openings(detect_openings(run.readings, thr), run.truth,
+                                       args.tolerance_mm, run.distance_mm)
+                    tp, fp, fn = tp + len(m.matches), fp + len(m.false_positives), fn + len(
+                        m.missed)
+            p, r, f = _prf(tp, fp, fn)
+            print(f"  threshold {thr:g} ({label}) on {world}: precision {p:.3f}, recall {r:.3f}"
+                  f", F1 {f:.3f}  (tp {tp}, fp {fp}, missed {fn})")
+            total_tp, total_fp, total_fn = total_tp + tp, total_fp + fp, total_fn + fn
+        p, r, f = _prf(total_tp, total_fp, total_fn)
+        verdict = "meets" if f >= 0.98 else "MISSES"
+        print(f"  threshold {thr:g} ({label}) overall: F1 {f:.3f} -> {verdict} the 0.98 target")
+    print(f"({time.perf_counter() - t0:.1f} s)")
+
+
+_RUNS: dict[tuple[str, int, str], LabelledRun] = {}
+
+
+def _cache(world: str, seed: int, heading: str, seconds: float) -> LabelledRun:
+    key = (world, seed, heading)
+    if key not in _RUNS:
+        _RUNS[key] = record(world, seed, heading, seconds)
+    return _RUNS[key]
+
+
+def _prf(tp: int, fp: int, fn: int) -> tuple[float, float, float]:
+    p = tp / (tp + fp) if tp + fp else 1.0
+    r = tp / (tp + fn) if tp + fn else 1.0
+    f = 2 * p * r / (p + r) if p + r else 0.0
+    return p, r, f
+
+
+if __name__ == "__main__":
+    main()
