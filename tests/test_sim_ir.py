@@ -206,6 +206,9 @@ def test_calibrate_command_reports_a_missing_data_file(tmp_path, capsys):
     args = parser.parse_args(["--data", str(tmp_path / "none.csv"), "--dry-run"])
     assert calibrate.run(args) == 2
     assert "no data file" in capsys.readouterr().err
+    args = parser.parse_args(["--data", str(tmp_path / "none.csv"), "--spread", "90"])
+    assert calibrate.run(args) == 2
+    assert "--spread must be in (0, 45]" in capsys.readouterr().err
 
 
 def test_calibrate_rejects_wrong_columns(tmp_path):
@@ -213,3 +216,34 @@ def test_calibrate_rejects_wrong_columns(tmp_path):
     path.write_text("a,b\n1,2\n")
     with pytest.raises(ValueError, match="expected columns"):
         calibrate.load_samples(path)
+
+
+def test_calibrate_command_end_to_end_on_synthetic_readings(tmp_path, capsys):
+    """A CSV made from known parameters: the command fits it, prints per-sensor errors,
+    and writes a table the simulator loads, without the samples themselves."""
+    import argparse
+
+    cal = IRCalibration.load()
+    gaps = np.repeat(np.arange(5.0, 45.0, 2.0), 30)
+    bearings = np.tile(np.arange(0.0, 360.0, 12.0), 20)
+    cols = [calibrate.predict(i, np.array([cal.gain[i], cal.d50_mm[i], cal.width_mm[i],
+                                           cal.beam_offset_deg[i]]), 15.0, gaps, bearings)
+            for i in range(8)]
+    lines = ["gap_mm,wall_bearing_deg," + ",".join(f"s{i}" for i in range(8))]
+    for k in range(len(gaps)):
+        lines.append(f"{gaps[k]:g},{bearings[k]:g}," + ",".join(f"{c[k]:.1f}" for c in cols))
+    data = tmp_path / "synthetic.csv"
+    data.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "table.json"
+    parser = argparse.ArgumentParser()
+    calibrate.configure(parser)
+    args = parser.parse_args(["--data", str(data), "--out", str(out), "--spread", "15"])
+    assert calibrate.run(args) == 0
+    printed = capsys.readouterr().out
+    assert "s5 right 90" in printed and f"wrote {out}" in printed
+    table = json.loads(out.read_text())
+    assert table["fit"]["fan_spread_deg"] == 15.0
+    assert all(e < 3.0 for e in table["fit"]["mae_counts_noise_off"])
+    fitted = IRCalibration.load(out)
+    assert np.allclose(fitted.d50_mm, cal.d50_mm, atol=1.5)
+    assert out.stat().st_size < data.stat().st_size / 2     # derived figures, not the data

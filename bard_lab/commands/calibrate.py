@@ -57,6 +57,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help=f"calibration table to write (default {CALIBRATION_PATH})")
     parser.add_argument("--dry-run", action="store_true",
                         help="fit and print the errors, but write nothing")
+    parser.add_argument("--spread", type=float, default=None, metavar="DEG",
+                        help="use this fan spread (degrees between rays) instead of choosing "
+                             f"the best of {', '.join(f'{v:g}' for v in SPREADS_DEG)}")
 
 
 def load_samples(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -198,10 +201,12 @@ def derived_table(gap: np.ndarray, bearing: np.ndarray,
 
 
 def fit(gap: np.ndarray, bearing: np.ndarray, readings: np.ndarray,
-        log=print) -> dict[str, object]:
+        log=print, spreads: tuple[float, ...] = SPREADS_DEG) -> dict[str, object]:
     """The whole fit: returns the calibration table (the contents of ir_calibration.json)."""
+    if not spreads or any(not (0.0 < v <= 45.0) for v in spreads):
+        raise ValueError(f"fan spreads must be in (0, 45] degrees, got {spreads}")
     best = None
-    for spread in SPREADS_DEG:
+    for spread in spreads:
         params, errs = [], []
         for i in range(khepera.SENSOR_COUNT):
             p, e = fit_sensor(i, spread, gap, bearing, readings)
@@ -263,13 +268,22 @@ def fit(gap: np.ndarray, bearing: np.ndarray, readings: np.ndarray,
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.spread is not None and not 0.0 < args.spread <= 45.0:
+        print(f"bard-lab calibrate: --spread must be in (0, 45] degrees, got {args.spread:g}",
+              file=sys.stderr)
+        return 2
     try:
         gap, bearing, readings = load_samples(args.data)
     except (FileNotFoundError, ValueError) as exc:
         print(f"bard-lab calibrate: {exc}", file=sys.stderr)
         return 2
     print(f"fitting the IR model to {len(gap)} samples from {args.data}")
-    table = fit(gap, bearing, readings)
+    spreads = SPREADS_DEG if args.spread is None else (args.spread,)
+    try:
+        table = fit(gap, bearing, readings, spreads=spreads)
+    except ValueError as exc:
+        print(f"bard-lab calibrate: {exc}", file=sys.stderr)
+        return 2
     print("mean absolute error per sensor, noise off (counts):")
     for i, e in enumerate(table["fit"]["mae_counts_noise_off"]):
         print(f"  s{i} {khepera.SENSOR_NAMES[i]:<12} {e:7.2f}")
