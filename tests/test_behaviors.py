@@ -174,3 +174,142 @@ def test_follow_wall_argument_checks():
         follow_wall(NoRobot(), "middle")
     with pytest.raises(ValueError, match="follows the left"):
         follow_wall(NoRobot(), "right", follower=WallFollower("left"))
+
+
+# ---- in the simulator (seeded, noise on, short) --------------------------------------------
+import bard_lab  # noqa: E402
+from bard_lab.behaviors import (  # noqa: E402
+    cross_opening,
+    enter_office,
+    exit_office,
+    find_wall,
+    follow_block,
+    turn_around,
+    turn_corner,
+)
+from bard_lab.sim.world import World  # noqa: E402
+
+
+def mirror(walls):
+    return [((a[0], -a[1]), (b[0], -b[1])) for a, b in walls]
+
+
+def heading_near(actual_deg, expected_deg, tol_deg):
+    return abs((actual_deg - expected_deg + 180) % 360 - 180) <= tol_deg
+
+
+@pytest.mark.parametrize("heading, side, corner_mm", [("cw", "right", 164), ("ccw", "left", 490)])
+def test_follow_wall_stops_at_the_first_corner(heading, side, corner_mm):
+    # from office 101's door the first place is corner A (cw) or corner D (ccw)
+    with bard_lab.connect("sim", seed=1, start=(101, heading)) as robot:
+        result = follow_wall(robot, side, until={"opening"}, max_s=15)
+        truth = robot.truth()
+    assert result.reason == "opening"
+    assert abs(result.distance_mm - corner_mm) <= 25
+    assert not truth.contact
+    assert result.opening_indices() == [len(result.samples) - 1]
+    times = [s.t_s for s in result.samples]
+    assert times == sorted(times) and result.duration_s > 0
+    # the follower's streaming detector saw what the array form sees on the same readings
+    assert result.follower.detector.detections == detect_openings(
+        result.side_readings(), P.opening_threshold_counts)
+
+
+def test_follow_wall_is_repeatable_and_honours_limits():
+    def run(**kw):
+        with bard_lab.connect("sim", seed=7, start=(102, "cw")) as robot:
+            return follow_wall(robot, "right", until=(), **kw)
+
+    a, b = run(max_s=2.0), run(max_s=2.0)
+    assert a.reason == "time_limit" and 1.9 <= a.duration_s <= 2.3
+    assert [s.proximity for s in a.samples] == [s.proximity for s in b.samples]
+    c = run(max_mm=50.0)
+    assert c.reason == "distance_limit" and 50.0 <= c.distance_mm <= 65.0
+    d = run(max_s=5.0, on_step=lambda s: len(s.proximity) == 8 and s.t_s > 1.0)
+    assert d.reason == "callback" and d.samples[-1].t_s > 1.0
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_outside_corner(side):
+    walls = [((0, 0), (300, 0)), ((300, 0), (300, -300))]
+    world = World(walls=walls if side == "right" else mirror(walls))
+    y = 55 if side == "right" else -55
+    with bard_lab.connect("sim", world=world, seed=3, pose=(50, y, 0)) as robot:
+        first = follow_wall(robot, side, until={"opening"}, max_s=10, stop=False)
+        cross = cross_opening(robot, side, first.follower)
+        corner = turn_corner(robot, side, "outside", cross.gap_mm)
+        follow_wall(robot, side, until=(), max_mm=120, follower=corner.follower)
+        t = robot.truth()
+    assert first.reason == "opening" and cross.kind == "corner" and corner.found_wall
+    # going down (right) or up (left) the far face of the wall, beside it
+    assert heading_near(t.heading_deg, 270 if side == "right" else 90, 12)
+    assert 325 <= t.x_mm <= 375 and not t.contact
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_inside_corner(side):
+    walls = [((0, 0), (0, 400)), ((0, 0), (400, 0))]
+    world = World(walls=walls if side == "right" else mirror(walls))
+    pose = (55, 300, 270) if side == "right" else (55, -300, 90)
+    with bard_lab.connect("sim", world=world, seed=3, pose=pose) as robot:
+        first = follow_wall(robot, side, until={"wall_ahead"}, max_s=10)
+        corner = turn_corner(robot, side, "inside")
+        follow_wall(robot, side, until=(), max_mm=120, follower=corner.follower)
+        t = robot.truth()
+    assert first.reason == "wall_ahead" and corner.found_wall
+    assert heading_near(t.heading_deg, 0, 15)           # along the wall that was ahead
+    assert 35 <= abs(t.y_mm) <= 75 and not t.contact    # beside it, not touching
+
+
+@pytest.mark.parametrize("office, heading, side", [(102, "cw", "right"), (103, "ccw", "left")])
+def test_enter_and_exit_office(office, heading, side):
+    with bard_lab.connect("sim", seed=2, start=(office, heading)) as robot:
+        h0 = robot.truth().heading_deg
+        # the start pose is at the door's centre: as far past the detection as door_centre_mm
+        visit = enter_office(robot, side, travelled_mm=P.door_centre_mm)
+        inside = robot.truth()
+        now = exit_office(robot, visit, "same")
+        out = robot.truth()
+    assert inside.office == office and not inside.contact and visit.entered_mm > 60
+    assert now == side and out.office is None and not out.contact
+    assert heading_near(out.heading_deg, h0, 10)
+
+
+def test_exit_office_reverse_and_turn_around():
+    with bard_lab.connect("sim", seed=2, start=(102, "cw")) as robot:
+        h0 = robot.truth().heading_deg
+        visit = enter_office(robot, "right", travelled_mm=P.door_centre_mm)
+        assert exit_office(robot, visit, "reverse") == "left"
+        assert heading_near(robot.truth().heading_deg, h0 + 180, 10)
+        assert turn_around(robot, "left") == "right"
+        assert heading_near(robot.truth().heading_deg, h0, 12)
+        assert not robot.truth().contact
+    with pytest.raises(ValueError):
+        exit_office(robot, visit, "sideways")
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_find_wall_then_aligned(side):
+    world = World(walls=[((-1000, 0), (1000, 0))])
+    # 120 mm from a wall, facing along it: nothing in view until the search turns towards it
+    y = 120 if side == "right" else -120
+    with bard_lab.connect("sim", world=world, seed=4, pose=(0, y, 0)) as robot:
+        found = find_wall(robot, side)
+        t = robot.truth()
+    s, _ = side_sensors(side)
+    assert found.found and found.steps >= 1 and not t.contact
+    assert found.readings[s] >= P.wall_seen_counts
+    assert max(found.readings[2], found.readings[3]) < P.wall_ahead_counts
+
+
+@pytest.mark.parametrize("heading, side, seed", [("cw", "right", 1004), ("ccw", "left", 1000)])
+def test_follow_block_meets_each_place_once(heading, side, seed):
+    world = World.load("bard")
+    expected = ["corner", "door"] * 4    # from 101: A 102 B 103 C 104 D 101 (or D 104 C ...)
+    with bard_lab.connect("sim", world=world, seed=seed, start=(101, heading)) as robot:
+        touched = []
+        run = follow_block(robot, side, max_s=80, max_places=8,
+                           on_step=lambda s: touched.append(robot.truth().contact))
+    assert [e.kind for e in run.places] == expected
+    assert run.reason == "places" and not any(touched)
+    assert all(45 <= e.gap_mm <= 100 for e in run.places if e.kind == "door")
