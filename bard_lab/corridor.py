@@ -74,6 +74,7 @@ class DriveParams:
     seek_angle_deg: float = 8.0      # looking for the wall: aim this much towards it
     cross_angle_deg: float = 10.0    # crossing an opening: the same, to meet a door's far side
     clear_deg: float = 15.0          # a wall ahead at a door's far side: turn this much away
+    jamb_mm: float = 30.0            # ... and expect the wall beside within this
     clear_retries: int = 2           # ... at most this many times before calling it a corner
     inside_stop_counts: int = 750    # at an inside corner, creep up until the front reads this
     creep_mm: float = 30.0           # ... or at most this far
@@ -314,16 +315,25 @@ class CorridorDriver:
                                           towards_deg=p.cross_angle_deg if kind == "office" else 0)
             gap_mm += more_mm
         labels = frozenset(self.labels)
+        if why == "wall" and gap_mm < p.door_min_mm:
+            return None  # the wall came back too soon for a door: a dip, not a place
         if why == "wall":
             self.last = Sighting("office", gap_mm, labels)
-        elif why == "ahead" and kind == "office" and gap_mm >= p.door_min_mm:
-            # a door's far side (its jamb, or an inside corner just after it) ahead: turn a
-            # little away from it, to follow on
+        elif why == "ahead" and kind == "office" and gap_mm >= p.door_min_mm and (
+                self._jamb_ahead(side, deadline_s)):
             self.last = Sighting("office", gap_mm, labels)
-            self._turn_to(self._heading_deg() + (p.clear_deg if side == "right" else -p.clear_deg))
         else:
             self.last = Sighting("corner", gap_mm, labels)
         return self.last
+
+    def _jamb_ahead(self, side: str, deadline_s: float) -> bool:
+        """A wall ahead at the end of a door-long opening: a door's far jamb if, turned a
+        little away from it, the robot sees the wall beside it within ``jamb_mm`` (at an
+        outside corner, the corridor's far wall is ahead and nothing is beside)."""
+        p = self.p
+        self._turn_to(self._heading_deg() + (p.clear_deg if side == "right" else -p.clear_deg))
+        why, _ = self._straight(side, deadline_s, p.jamb_mm, "checking a door's far side")
+        return why == "wall"
 
     def turn_corner(self, side: str, sighting: Sighting, deadline_s: float) -> set[str]:
         """Round the corner just found: towards ``side`` at an outside corner (the wall

@@ -369,8 +369,8 @@ def test_simulated_robot_with_the_wrong_map_stops_and_says_why():
         robot.sleep(0.1)
         assert robot.wheel_speeds() == (0, 0)
     exc = caught.value  # the bard8 map has office 102 next; the robot meets corner A
-    assert "counted office 102 after office 101 going cw" in str(exc)
-    assert "corner:A" in exc.seen and exc.expected == "door:102"
+    assert "expected office 102 after office 101 going cw" in str(exc)
+    assert "looked like a corner" in str(exc) and exc.expected == "office 102"
 
 
 def test_simulated_mission_time_limit_and_planner_error():
