@@ -34,11 +34,18 @@ FALLBACK_CALL = re.compile(r"mine_or_reference\(")
 
 def _execute(path: Path, cwd: Path) -> nbformat.NotebookNode:
     nb = nbformat.read(path, as_version=4)
-    os.environ["BARD_LAB_QUICK"] = "1"
-    os.environ.setdefault("MPLBACKEND", "module://matplotlib_inline.backend_inline")
     client = NotebookClient(nb, timeout=120, kernel_name="python3",
                             resources={"metadata": {"path": str(cwd)}})
-    client.execute()
+    # the kernel inherits the environment when it starts: quick mode for it only
+    before = os.environ.get("BARD_LAB_QUICK")
+    os.environ["BARD_LAB_QUICK"] = "1"
+    try:
+        client.execute()
+    finally:
+        if before is None:
+            del os.environ["BARD_LAB_QUICK"]
+        else:
+            os.environ["BARD_LAB_QUICK"] = before
     return nb
 
 
