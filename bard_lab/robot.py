@@ -159,6 +159,8 @@ class Robot(ABC):
 
     #: Default cruising speed for ``move_forward`` and the turns (kRobot's default, 10 units).
     default_move_speed_units = 10
+    #: Shortest interval between two encoder polls of a move, in seconds.
+    POLL_S = 0.01
 
     def __init__(self) -> None:
         self._closed = False
@@ -311,6 +313,7 @@ class Robot(ABC):
         current = None
         try:
             while True:
+                t_poll = self.time
                 left, right = self.wheel_counts()
                 done = (abs(left - start_l) + abs(right - start_r)) / 2
                 remaining = target - done
@@ -326,5 +329,10 @@ class Robot(ABC):
                         f"move of {target} pulses stalled after {done:.0f} pulses in "
                         f"{self.time - t0:.1f} s (blocked by a wall?)"
                     )
+                # poll at most every POLL_S: a backend whose reads take no time (a simulator
+                # without link delay) must still let time pass for the wheels to turn
+                waited = self.time - t_poll
+                if waited < self.POLL_S:
+                    self.sleep(self.POLL_S - waited)
         finally:
             self.stop()
