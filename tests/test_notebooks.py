@@ -186,3 +186,22 @@ def test_notebook_1_runs_on_the_virtual_serial_khepera_by_changing_one_line(tmp_
     assert _errors(nb) == []
     shown = _all_text(nb)
     assert "connected to KRobot(" in shown and "wall in view: True" in shown
+
+
+def test_instructor_solutions_score_full_marks_with_the_grader(tmp_path):
+    """The solutions in the notebooks meet the whole contract: every hidden test of each
+    graded exercise a notebook holds passes when the notebook is graded (bard-lab grade)."""
+    import json
+
+    from bard_lab.cli import main
+
+    graded = [p for p in NOTEBOOKS
+              if any(n in EXERCISE_NAMES for n in EXPECTED_EXERCISES.get(p.name, []))]
+    assert main(["grade", "--out", str(tmp_path), *map(str, graded)]) == 0
+    for path in graded:
+        results = json.loads((tmp_path / path.stem / "results.json").read_text())
+        mine = [n for n in EXPECTED_EXERCISES[path.name] if n in EXERCISE_NAMES]
+        tests = [t for t in results["tests"] if t["name"].split(":")[0] in mine]
+        assert tests, f"{path.name}: no tests for {mine}"
+        lost = [t["name"] for t in tests if t["score"] < t["max_score"]]
+        assert lost == [], f"{path.name}: the solution loses points on {lost}"
