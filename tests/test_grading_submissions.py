@@ -290,3 +290,12 @@ def test_shrinking_a_slow_functions_failures_is_bounded_in_time(tmp_path):
     r = grade(path, exercises=("ring_distance",), limits=Limits(shrink_s=0.3))
     assert r["score"] < 20 and r["execution_time"] < 2 + 5 * 0.3 + 2
     assert "Smallest failing case found" in r["tests"][1]["output"]
+
+
+def test_another_exercises_reference_is_a_usable_building_block():
+    r = grade(FIXTURES / "uses_kit_helpers.py")
+    scores = scores_by_exercise(r)
+    assert scores["plan_next"] == 40 and scores["plan_route"] == 20  # the kit's ring_distance
+    assert scores["ring_distance"] == 0 and scores["detect_openings"] == 0
+    assert "OpeningDetector is one of the kit's reference solutions" in \
+        find_test(r, "detect_openings", "clean")["output"]

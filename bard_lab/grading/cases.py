@@ -363,16 +363,12 @@ def _gen_detect(rng: np.random.Generator, group: str) -> tuple | None:
         return _as_container(rng, trace), threshold, rearm
     if group == "bad":
         trace = synthetic_trace(rng, 1, 3.0)
-        kind = int(rng.integers(0, 4))
+        kind = int(rng.integers(0, 3))  # the parameters only: readings are the robot's
         if kind == 0:
             return trace, -int(rng.integers(1, 100)), None
         if kind == 1:
-            return trace, math.nan, None
-        if kind == 2:
-            trace = [float(x) for x in trace]
-            trace[int(rng.integers(0, len(trace)))] = math.nan
-            return trace, threshold, None
-        return trace, threshold, math.inf
+            return trace, float(rng.choice([math.nan, math.inf])), None
+        return trace, threshold, float(rng.choice([math.inf, -math.inf, math.nan]))
     return _edge_case(rng, threshold)
 
 
@@ -519,6 +515,8 @@ _NAMED: dict[str, list[tuple[str, str, tuple]]] = {
         ("edges", "no readings", ([], 100, None)),
         ("edges", "a drop of exactly the threshold", ([500, 400, 400], 100, None)),
         ("bad", "a negative threshold", ([500, 400], -1, None)),
+        ("bad", "a threshold that is not a number", ([500, 400], math.nan, None)),
+        ("bad", "an infinite rearm", ([500, 400], 100, math.inf)),
     ],
 }
 

@@ -125,8 +125,8 @@ EXERCISES: dict[str, Exercise] = {
               "disarmed until a reading is at least rearm."),
         Group("edges", "edge cases", "No readings or one reading: no opening. A drop equal to "
               "the threshold is not an opening (it must be more). Index 0 never is."),
-        Group("bad", "bad input raises ValueError", "A negative threshold or a value that is "
-              "not finite (nan, inf) raises ValueError."),
+        Group("bad", "bad input raises ValueError", "A negative threshold, or a threshold or "
+              "rearm that is not finite (nan, inf), raises ValueError."),
     )),
 }
 

@@ -7,8 +7,9 @@ uses only the standard library. It then:
 1. locks itself down: no network (a new network namespace, when root), resource limits (CPU
    time, address space, file size, open files, processes, no core files), the empty working
    folder, and (when started as root) an unprivileged uid/gid with no supplementary groups;
-2. switches the kit's reference solutions off (an import hook replaces them, and anything
-   bound to them, with functions that raise), so a submission that calls them scores 0;
+2. guards the kit's reference solutions (an import hook replaces them, and anything bound to
+   them, with wrappers): while an exercise's calls run, its own reference solutions raise, so
+   a submission that calls them scores 0; another exercise's stay usable as building blocks;
 3. receives the submission's source over the private channel (pipe ``RFD``), runs it, and
    then answers call requests one at a time on pipe ``WFD``.
 
@@ -49,22 +50,52 @@ class ReferenceSolutionBlocked(RuntimeError):
     """Raised by the kit's reference solutions while a submission is being graded."""
 
 
-def _blocked(qualname):
-    message = (
-        f"{qualname} is one of the kit's reference solutions: it is switched off while "
-        "grading. Write your own."
-    )
+# Which reference solutions are switched off while an exercise's calls run. A reference of
+# another exercise stays usable as a building block (notebook 5's plan_next may use the kit's
+# ring_distance); while the submission loads, or for any other call, all are off.
+PLANNER = frozenset({"bard_lab.planner.plan_next", "bard_lab.planner.plan_route",
+                     "bard_lab.planner.plan_optimal"})
+BLOCKS = {
+    "ring_distance": frozenset({"bard_lab.topomap.ring_distance",
+                                "bard_lab.topomap.Topomap.distance"}),
+    "plan_next": PLANNER,
+    "plan_route": PLANNER,
+    "detect_openings": frozenset({"bard_lab.detect.detect_openings",
+                                  "bard_lab.detect.OpeningDetector"}),
+}
+ALL_BLOCKED = frozenset().union(*BLOCKS.values())
+_BLOCKED_NOW = [ALL_BLOCKED]
 
-    def blocked(*args, **kwargs):
-        raise ReferenceSolutionBlocked(message)
 
-    blocked.__name__ = qualname.rsplit(".", 1)[-1]
-    blocked.__qualname__ = qualname
-    blocked.__doc__ = message
-    return blocked
+def _guarded(original, qualname):
+    """``original`` that raises ReferenceSolutionBlocked while ``qualname`` is switched off."""
+    def check():
+        if qualname in _BLOCKED_NOW[0]:
+            raise ReferenceSolutionBlocked(
+                f"{qualname} is one of the kit's reference solutions: it is switched off "
+                "while grading this exercise. Write your own.")
+
+    if isinstance(original, type):
+        class Guarded(original):
+            def __init__(self, *args, **kwargs):
+                check()
+                super().__init__(*args, **kwargs)
+
+        for attr in ("__name__", "__qualname__", "__module__", "__doc__"):
+            setattr(Guarded, attr, getattr(original, attr, None))
+        return Guarded
+
+    def guarded(*args, **kwargs):
+        check()
+        return original(*args, **kwargs)
+
+    guarded.__name__ = getattr(original, "__name__", qualname)
+    guarded.__qualname__ = getattr(original, "__qualname__", qualname)
+    guarded.__doc__ = getattr(original, "__doc__", None)
+    return guarded
 
 
-_ORIGINALS = {}  # id(original object) -> blocked replacement
+_ORIGINALS = {}  # id(original object) -> guarded replacement
 ISOLATION = {"network": False, "pid_namespace": False, "uid": None}  # what lock_down achieved
 
 
@@ -80,7 +111,7 @@ def _block_module(module, names):
 def _replace(target, attr, value, qualname):
     repl = _ORIGINALS.get(id(value))
     if repl is None:
-        repl = _blocked(qualname)
+        repl = _guarded(value, qualname)
         _ORIGINALS[id(value)] = repl
         _ORIGINALS[id(repl)] = repl
     setattr(target, attr, repl)
@@ -356,6 +387,7 @@ def serve(rfd, wfd):
         snapshot = pickle.loads(frame)[3]
         reply = {"id": call_id}
         fn = namespace.get(fn_name)
+        _BLOCKED_NOW[0] = BLOCKS.get(fn_name, ALL_BLOCKED)
         if not callable(fn):
             reply["missing"] = True
             reply["found"] = None if fn is None else type(fn).__name__
@@ -374,6 +406,7 @@ def serve(rfd, wfd):
                 ]
             except BaseException:
                 reply["mutated"] = list(param_names)
+        _BLOCKED_NOW[0] = ALL_BLOCKED
         try:
             payload = json.dumps(reply).encode()
         except BaseException:
