@@ -299,3 +299,21 @@ def test_another_exercises_reference_is_a_usable_building_block():
     assert scores["ring_distance"] == 0 and scores["detect_openings"] == 0
     assert "OpeningDetector is one of the kit's reference solutions" in \
         find_test(r, "detect_openings", "clean")["output"]
+
+
+NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
+
+
+@pytest.mark.parametrize("notebook, exercises", [
+    ("03_door_detection.ipynb", ("detect_openings",)),
+    ("04_topomap.ipynb", ("ring_distance",)),
+    ("05_planner.ipynb", ("plan_next", "plan_route")),
+])
+def test_the_notebooks_solutions_pass_the_hidden_tests(notebook, exercises):
+    """What the notebooks teach (their instructor solutions) is what the grader expects."""
+    path = NOTEBOOKS / notebook
+    if not path.exists():
+        pytest.skip(f"{notebook} is not in this checkout")
+    r = grade(path, exercises=exercises)
+    assert r["score"] == sum(FULL[e] for e in exercises), [
+        (t["name"], t["output"][:300]) for t in r["tests"] if t["status"] != "passed"]
