@@ -77,7 +77,7 @@ class DriveParams:
     jamb_mm: float = 30.0            # ... and expect the wall beside within this
     clear_retries: int = 2           # ... at most this many times before calling it a corner
     inside_stop_counts: int = 750    # at an inside corner, creep up until the front reads this
-    creep_mm: float = 30.0           # ... or at most this far
+    creep_mm: float = 45.0           # ... or at most this far
     inside_back_mm: float = 40.0     # an inside corner found where the side wall ends: back up
     enter_mm: float = 100.0          # from the corridor into an office (stops at a wall)
     office_wall_counts: int = 600
@@ -372,12 +372,21 @@ class CorridorDriver:
             self.robot.turn_right(-turn, self.p.speed_units)
 
     def _creep(self, side: str, deadline_s: float) -> None:
-        """Up to the wall ahead, until a front sensor reads ``inside_stop_counts``."""
+        """Up to the wall ahead, until a front sensor reads ``inside_stop_counts``. If the
+        side wall ends first, the wall ahead is only a short stub before a door: back up
+        level with the corridor beyond the corner, as when the corner is found that way."""
         p = self.p
         start_mm = self._odometer_mm()
         self.robot.set_speed(p.speed_units // 2, p.speed_units // 2)
-        while self._read(side)[2] < p.inside_stop_counts:
+        while True:
+            reading, _, front = self._read(side)
+            if front >= p.inside_stop_counts:
+                break
             self._check_time(deadline_s, "creeping up to an inside corner")
+            if reading < p.low_counts:
+                self.robot.stop()
+                self.robot.move_forward(-p.inside_back_mm, p.speed_units)
+                break
             if self._odometer_mm() - start_mm >= p.creep_mm:
                 break
         self.robot.stop()
