@@ -458,6 +458,7 @@ def test_serve_prints_the_connect_string_and_stops_cleanly(how, sig):
     (["--pty", "--baud", "1234"], "--baud must be one of"),
     (["--tcp", "0", "--world", "nowhere"], "nowhere"),
     (["--tcp", "0", "--pose", "0,0,0"], "wall"),
+    (["--tcp", "0", "--pose=-1,0,0"], "wall"),  # a negative X needs the = form
 ])
 def test_serve_bad_options(args, message):
     proc = _serve(*args)

@@ -67,7 +67,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="motor and sensor noise (default on)")
     place = parser.add_mutually_exclusive_group()
     place.add_argument("--pose", type=_pose, metavar="X,Y,HEADING",
-                       help="start pose in mm, mm, degrees")
+                       help="start pose in mm, mm, degrees (write --pose=-5,30,90 when X "
+                       "is negative)")
     place.add_argument("--start", type=_start, metavar="OFFICE,HEADING",
                        help="start outside an office, heading cw or ccw (e.g. 101,cw)")
     parser.add_argument("--baud", type=_baud, default=khepera.DEFAULT_BAUD,
