@@ -64,46 +64,70 @@ STOP_REASONS = frozenset({"opening", "wall_back", "wall_ahead"})
 @dataclass(frozen=True)
 class WallFollowParams:
     """Every tunable number of the behaviours, with its unit. Change one with
-    ``dataclasses.replace(WallFollowParams(), too_close_counts=600)``.
+    ``dataclasses.replace(WallFollowParams(), set_point_counts=700)``.
 
-    Wall following (the paper's rule, made into a band):
+    Control step (:func:`follow_wall`):
 
+    - ``period_s``: shortest control step (robot time; the loop sleeps to fill it). With the
+      default 10 units (80 mm/s) a step is about 12 mm of travel, which makes a door's edge a
+      drop of several hundred counts from one step to the next.
+    - ``reads_per_step``: proximity reads (N commands) averaged per step, to halve the noise.
     - ``cruise_speed_units``: forward speed of both wheels when going straight.
-    - ``turn_delta_units``: a "slight" turn adds this to one wheel and takes it from the other.
-    - ``too_close_counts``: the paper's too-close limit: side (90 degree) reading above it ->
-      turn away from the wall.
-    - ``diag_too_close_counts``: the same for the 45 degree sensor on the wall side (the nose
-      is closing in on the wall) -> turn away.
-    - ``too_far_counts``: side reading below it -> the robot is drifting off -> turn back
-      towards the wall. Between the two limits it drives straight, except:
-    - ``drift_counts``: when the side reading has fallen by more than this since the last step
-      (but not by more than the opening threshold), the robot is drifting off: turn back
-      towards the wall (the paper's rule). None: use the band only.
-    - ``max_turn_steps``: a turn lasts at most this many steps in a row, then one straight step
-      lets the reading show its effect (the paper's "slightly"; 0: no limit).
-    - ``opening_threshold_counts``: a fall of the side reading from one step to the next larger
-      than this is an opening (door or corner), see :mod:`bard_lab.detect`.
-    - ``rearm_counts``: the side wall is back (and the detector re-armed) when the side
-      reading reaches this; None means equal to ``opening_threshold_counts``.
-    - ``wall_ahead_counts``: a front sensor (2 or 3) at or above this means a wall ahead
-      (an inside corner, or the end of the corridor).
-    - ``period_s``: shortest control step; the loop sleeps (robot time) to fill it. 0 runs as
-      fast as the link allows (one N and one H command per step, D only when the speeds change).
+    - ``turn_delta_units``: largest wheel-speed difference of a steering turn.
+
+    Wall following, ``rule="paper"`` (the default; see :class:`WallFollower`):
+
+    - ``set_point_counts``: the side (90 degree) reading the robot keeps; above it is "too
+      close" and turns away, the more the further above (``kp_units_per_count`` per count, at
+      most ``kp_max_units``); below it turns back.
+    - ``kd_units_per_count`` and ``drift_steps``: the drift term: the change of the side reading
+      over the last ``drift_steps`` steps (a slow fall is the robot drifting off) turns it back
+      towards the wall; a rise turns it away.
+    - ``ki_units_per_count`` / ``integral_max_units``: a slow integral of the error that
+      learns this robot's motor imperfection (so the reading settles at the set-point).
+    - ``settle_steps``: after the wall comes back, the drift term waits this many steps (the
+      reading is still rising past the wall's end, which is not the robot closing in).
+    - ``diag_too_close_counts`` / ``nose_turn_units``: the 45 degree sensor on the wall side
+      above this (the nose closing in, or a door's far jamb) adds this turn away, in every state.
+    - ``saturated_counts`` / ``saturated_turn_units``: at or above this the side reading says
+      nothing more (the sensor saturates near 1023): turn away gently, at most this.
+    - ``rule="bang_bang"`` uses instead the literal limits ``too_close_counts`` (turn away
+      above), ``too_far_counts`` (turn back below), ``drift_counts`` (turn back after a fall
+      of more than this over ``drift_steps`` steps) and ``max_turn_steps`` (a turn lasts at
+      most this many steps in a row); each turn is ``turn_delta_units``.
+
+    Openings (:mod:`bard_lab.detect` runs on the side reading):
+
+    - ``opening_threshold_counts``: a fall of the side reading from one step to the next
+      larger than this is an opening (door or corner).
+    - ``rearm_counts``: the detector re-arms when the reading is at least this again; None:
+      equal to ``opening_threshold_counts``.
+    - ``wall_back_counts``: across an opening the follower holds its course; the wall is back
+      when the side reading rises to at least this (or, seeking, first reaches it).
+    - ``seek_turn_units``: while seeking the wall (a new follower), bend towards the wall side
+      by this many units on one wheel (0: straight on).
+    - ``hold_steps``: across an opening, steer the mean turn of the last this many steps of
+      following (the motors' bias); 0: straight on.
+    - ``wall_ahead_counts``: a front sensor (2 or 3) at or above this: a wall ahead (an inside
+      corner, or the end of the corridor).
 
     Corners, doors and offices (mm are distances travelled by the robot's centre):
 
     - ``move_speed_units``: speed of the straight moves and spins of the other behaviours.
-    - ``corner_advance_mm``: how far past the point where the wall ended (the detection) the
-      robot drives before it turns round an outside corner.
-    - ``corner_turn_deg``: how far it turns at a corner (both kinds).
+    - ``door_max_gap_mm`` / ``corner_ahead_counts``: :func:`cross_opening` calls an opening a
+      corner when the wall has not come back within ``door_max_gap_mm``, or a front sensor
+      reads ``corner_ahead_counts`` (the corridor's outer wall across the end of the block).
+    - ``door_min_gap_mm``: :func:`follow_block` ignores openings shorter than this (a dip of
+      the reading, not a place).
+    - ``corner_advance_mm``: from the detection at an outside corner to the turn.
+    - ``corner_turn_deg``: the spin at a corner (both kinds; 89 allows for the spin's
+      overshoot of about a degree).
     - ``reacquire_max_mm``: after a turn, how far it may drive looking for the new wall.
-    - ``door_max_gap_mm``: an opening whose wall comes back within this is a door; longer is a
-      corner (the mission uses the map as well).
+    - ``inside_stop_counts``: at an inside corner it creeps forward until a front sensor reads
+      this, then turns.
     - ``door_centre_mm``: from the detection at a door to the door's centre.
-    - ``enter_max_mm``: deepest an office entry goes; it stops sooner when a front sensor
-      reads ``office_wall_counts`` (the office's far wall).
-    - ``inside_stop_counts``: at an inside corner the robot creeps forward until a front
-      sensor reads this, then turns.
+    - ``enter_max_mm`` / ``office_wall_counts``: an office entry drives in this far at most,
+      less if a front sensor reads ``office_wall_counts``.
 
     Finding a wall (the paper's FindWall):
 
@@ -131,15 +155,12 @@ class WallFollowParams:
     nose_turn_units: float = 2.0
     saturated_counts: int = 1000
     saturated_turn_units: float = 1.0
-    max_heading_dev_deg: float | None = None
-    steady_band_counts: float = 100.0
     too_close_counts: int = 650
     too_far_counts: int = 300
     drift_counts: float | None = 150.0
     max_turn_steps: int = 3
     seek_turn_units: int = 0
     hold_steps: int = 0
-    lost_counts: int = 0
     wall_back_counts: int = 60
     opening_threshold_counts: float = 250.0
     rearm_counts: float | None = None
@@ -239,48 +260,36 @@ def _check_readings(readings: Sequence[object]) -> list[int]:
 
 # ---- wall following -----------------------------------------------------------------------
 class WallFollower:
-    """The wall follower as a controller: ``step(readings, wheel_counts) -> (left, right)``.
+    """The wall follower as a controller: ``step(readings) -> (left, right)`` speeds.
 
-    Feed it the 8 proximity readings of each control step (and, best, the encoder counts read
-    at the same step) and send the speeds it returns; it runs the opening detector on the side
-    sensor as it goes.
+    Feed it the 8 proximity readings of each control step and send the speeds it returns; it
+    runs the opening detector (:class:`~bard_lab.detect.OpeningDetector`) on the side sensor
+    as it goes, so it fits inside anyone's control loop.
 
-    The rule, ``rule="paper"`` (McClarigan & Harlan's, made exact): a *turn* is a wheel-speed
-    difference, positive away from the wall, of
+    The rule, ``rule="paper"``: McClarigan & Harlan's, made graded. A steering turn (a
+    wheel-speed difference, positive away from the wall) is the sum of
 
-    - ``+paper_turn_units`` while the side reading is above ``too_close_counts`` (or the 45
-      degree sensor above ``diag_too_close_counts``): turn away slightly;
-    - ``-paper_turn_units`` while it is below ``too_far_counts``;
-    - plus ``kd_units_per_count`` times the change of the side reading since the last step:
-      when it falls slowly, the robot is drifting off and turns back towards the wall (and
-      when it rises, away). A fall larger than the opening threshold is an opening instead.
+    - a *too-close* term: ``kp_units_per_count * (side - set_point_counts)``, at most
+      ``kp_max_units`` either way (above the set-point: turn away slightly; below: back);
+    - a *drift* term: ``kd_units_per_count`` times the change of the side reading per step over
+      the last ``drift_steps`` steps: when it falls slowly the robot is drifting off and turns
+      back towards the wall (a fast fall is an opening instead, and stops the steering);
+    - a slow integral (the motors' bias), and a turn away when the 45 degree sensor sees the
+      nose closing in;
 
-    rounded and limited to ``turn_delta_units``. ``rule="bang_bang"`` is the literal form:
-    a fixed ``turn_delta_units`` turn away above ``too_close_counts``, towards below
-    ``too_far_counts`` or after a fall of more than ``drift_counts`` over ``drift_steps``
-    steps, kept until the reading crosses the middle of the band, for at most
-    ``max_turn_steps`` steps in a row.
-
-    With ``wheel_counts`` the follower also keeps an encoder heading: the wall's direction is
-    a running mean of it while following (``heading_filter``); a turn stops once the robot
-    points more than ``max_heading_dev_deg`` off that direction (no runaway while the sensor
-    is saturated), and across an opening it steers back to the wall's direction instead of
-    just driving straight. ``heading_error_deg`` (positive: pointing away from the wall) lets
-    :func:`turn_corner` correct its turn.
+    limited to ``turn_delta_units`` and dithered into whole speed units. ``rule="bang_bang"``
+    is the paper's rule word for word (fixed turns at the too-close and too-far limits).
 
     State after each step:
 
-    - ``state``: ``"seeking"`` (no wall in view yet: drive on, bending gently towards the wall
-      side by ``seek_turn_units``, until the side reading reaches the re-arm level),
-      ``"following"``, or ``"opening"`` (an opening was detected: hold the course until the
-      wall is back);
+    - ``state``: ``"seeking"`` (no wall in view yet: go on until the side reading reaches
+      ``wall_back_counts``), ``"following"``, or ``"opening"`` (an opening was detected: hold
+      the course until the reading rises back to ``wall_back_counts``);
     - ``opening``: True on the step an opening starts (the detector fired);
-    - ``wall_back``: True on the step the side wall came back into view after an opening
-      or seeking;
+    - ``wall_back``: True on the step the side wall came back into view (or was found);
     - ``wall_ahead``: a front sensor reads at least ``wall_ahead_counts``;
     - ``action``: ``"straight"``, ``"away"`` or ``"towards"``;
-    - ``detector``: the :class:`~bard_lab.detect.OpeningDetector` (its ``detections`` are step
-      indices).
+    - ``detector``: the opening detector (its ``detections`` are step indices).
 
     Example:
         >>> f = WallFollower("right")
@@ -314,21 +323,12 @@ class WallFollower:
         self._carry_turn = 0.0
         self._integral = 0.0
         self._settle = 0
-        self._heading_deg: float | None = None
-        self._ref_deg: float | None = None
         self._last_side: float | None = None
         self._turn_run = 0
 
-    def step(
-        self, readings: Sequence[int], wheel_counts: Sequence[int] | None = None
-    ) -> tuple[int, int]:
-        """One control step: the 8 proximity readings (and, if read, the encoder counts) in,
-        the (left, right) speeds out."""
+    def step(self, readings: Sequence[int]) -> tuple[int, int]:
+        """One control step: the 8 proximity readings in, the (left, right) speeds out."""
         values = _check_readings(readings)
-        if wheel_counts is not None:
-            left, right = float(wheel_counts[0]), float(wheel_counts[1])
-            self._heading_deg = math.degrees((right - left) * khepera.MM_PER_PULSE
-                                             / khepera.WHEEL_BASE_MM)
         p = self.params
         side = values[self.sensor]
         self.steps += 1
@@ -347,12 +347,7 @@ class WallFollower:
             self._settle = p.settle_steps
         self.wall_ahead = max(values[2], values[3]) >= p.wall_ahead_counts
         diag = values[self.diag_sensor]
-        if self.state == "following" and side < p.lost_counts:
-            # nothing in view but no opening detected either: hold the course, never steer
-            # into what may be a door
-            self._history = []
-            turn = self._hold()
-        elif self.state == "following":
+        if self.state == "following":
             turn = self._follow(side, diag)
             self._history = [*self._history[-p.drift_steps:], float(side)]
             self._turns = [*self._turns[-p.hold_steps + 1:], turn] if p.hold_steps else []
@@ -379,7 +374,8 @@ class WallFollower:
         p = self.params
         if not p.hold_steps or len(self._turns) < p.hold_steps:
             return 0
-        self._carry += self._integral
+        bias = sum(self._turns) / len(self._turns)
+        self._carry += max(-1.0, min(1.0, bias))
         turn = round(self._carry)
         self._carry -= turn
         return turn
@@ -423,40 +419,11 @@ class WallFollower:
         if side >= p.saturated_counts:
             # saturated: the reading says nothing of the heading: turn away gently
             u = min(u, p.saturated_turn_units)
-        u = self._cap_heading(u, side, diag)
         # whole speed units only: carry the fraction to the next step
         self._carry_turn += u
         turn = round(self._carry_turn)
         self._carry_turn -= turn
         return turn
-
-    @property
-    def heading_error_deg(self) -> float:
-        """How far (degrees, from the encoders) the robot points away from the wall's direction
-        (the course it held when last parallel to the wall in the band); negative: towards
-        the wall. 0.0 when unknown (no encoder counts given yet)."""
-        if self._heading_deg is None or self._ref_deg is None:
-            return 0.0
-        ccw = self._heading_deg - self._ref_deg
-        return ccw if self.side == "right" else -ccw
-
-    def _cap_heading(self, u: float, side: float, diag: float) -> float:
-        """With encoder counts: keep the heading within ``max_heading_dev_deg`` of the course
-        the robot had when it was last parallel to the wall in the band (or when it found the
-        wall), so an approach from afar or an escape from saturation never becomes steep."""
-        p = self.params
-        if self._heading_deg is None or p.max_heading_dev_deg is None:
-            return u
-        hist = self._history
-        steady = (abs(side - p.set_point_counts) <= p.steady_band_counts and len(hist) >= 2
-                  and abs(side - hist[-2]) <= p.steady_band_counts / 2)
-        if self._ref_deg is None or steady:
-            self._ref_deg = self._heading_deg
-        dev = self._heading_deg - self._ref_deg  # counter-clockwise
-        away = dev if self.side == "right" else -dev
-        if u < 0 and away <= -p.max_heading_dev_deg:
-            return 0.0
-        return u
 
     def _bang_bang(self, side: float, diag: float) -> int:
         p = self.params
@@ -597,7 +564,7 @@ def follow_wall(
             prox = _read_proximity(robot, p.reads_per_step)
             counts = tuple(robot.wheel_counts())
             distance = _distance(start_counts, counts)  # type: ignore[arg-type]
-            speeds = follower.step(prox, counts)
+            speeds = follower.step(prox)
             sample = FollowSample(t, prox, counts, distance, speeds,  # type: ignore[arg-type]
                                   follower.state, follower.opening)
             samples.append(sample)
