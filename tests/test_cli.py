@@ -15,7 +15,8 @@ def test_every_command_is_available():
     sub = next(a for a in parser._actions if a.dest == "command")
     for name in COMMANDS:
         p = sub.choices[name]
-        assert p.get_default("_unavailable") is None, f"bard-lab {name}: {p.get_default('_unavailable')}"
+        problem = p.get_default("_unavailable")
+        assert problem is None, f"bard-lab {name}: {problem}"
 
 
 @pytest.mark.parametrize("name", sorted(COMMANDS))
