@@ -203,7 +203,9 @@ def travel_mm(wheel_counts: Iterable[tuple[int, int]]) -> list[float]:
     return out
 
 
-def opening_starts(labels: Sequence[str], merge_samples: int = 3) -> list[int]:
+def opening_starts(
+    labels: Sequence[str], merge_samples: int = 3, skip_initial: bool = False
+) -> list[int]:
     """Sample indices where a true opening starts, from the simulator's ground-truth labels.
 
     ``labels`` is one side's truth per sample (``SimRobot.truth().right`` or ``.left``):
@@ -211,12 +213,16 @@ def opening_starts(labels: Sequence[str], merge_samples: int = 3) -> list[int]:
     of ``door:``/``corner:`` labels begins. A run that repeats the previous place's label after a
     break of at most ``merge_samples`` samples is the same opening (a flicker at its edge), not
     a new one. ``"none"`` (nothing in range: the robot drifted off) is not an opening.
+    With ``skip_initial``, an opening already beside the robot at the first sample (the door
+    a recording starts at) is left out: it did not start within the recording.
 
     Example:
         >>> opening_starts(["wall", "wall", "door:101", "door:101", "wall", "corner:A"])
         [2, 5]
         >>> opening_starts(["wall", "door:101", "wall", "door:101", "wall"], merge_samples=1)
         [1]
+        >>> opening_starts(["door:101", "wall", "corner:A"], skip_initial=True)
+        [2]
     """
     if isinstance(merge_samples, bool) or not isinstance(merge_samples, int) or merge_samples < 0:
         raise ValueError(f"merge_samples must be an int >= 0, got {merge_samples!r}")
@@ -235,6 +241,8 @@ def opening_starts(labels: Sequence[str], merge_samples: int = 3) -> list[int]:
         if is_place:
             last_end = i
         prev = label
+    if skip_initial and starts and starts[0] == 0:
+        starts = starts[1:]
     return starts
 
 

@@ -9,7 +9,10 @@
    and a world not used for picking ("bard8"), both directions, noise on. Each is a run of
    :func:`bard_lab.behaviors.follow_block` (the robot goes round the block, turning the
    corners); the side sensor's readings are scored against the true door and corner openings
-   from the simulator's ground truth, matched within ``--tolerance-mm`` of travel.
+   from the simulator's ground truth, matched within ``--tolerance-mm`` of travel (the door
+   a run starts at is not counted: it did not start in the run). Scores are given for the
+   whole runs and for the part before the robot first touched a wall (after a touch the
+   robot is usually lost, and what it then "sees" says little about the detector).
 
 Target: F1 at least 0.98 on the test recordings. Usage:
 ``python benchmarks/detection.py [--seeds 8] [--seconds 60] [--tolerance-mm 40]``
@@ -42,20 +45,29 @@ PICK_SEEDS = range(0, 8)
 TEST_SEED_BASE = 5000
 
 
-def record(world: str, seed: int, heading: str, seconds: float) -> LabelledRun:
-    """One fresh run round the block; the side sensor, travel and true opening starts."""
+def record(world: str, seed: int, heading: str, seconds: float) -> tuple[LabelledRun, int]:
+    """One fresh run round the block: the side sensor, travel and true opening starts (the
+    door the robot starts at is left out: it did not start in the run), and the index of the
+    first sample at which the robot touched a wall (the run's length if never)."""
     w = World.load(world)
     robot = bard_lab.connect("sim", world=w, seed=seed, start=(w.offices[0], heading))
     side = "right" if heading == "cw" else "left"
     labels: list[str] = []
-    run = follow_block(robot, side, max_s=seconds,
-                       on_step=lambda s: labels.append(getattr(robot.truth(), side)))
+    touched: list[bool] = []
+
+    def log(sample: object) -> None:
+        truth = robot.truth()
+        labels.append(getattr(truth, side))
+        touched.append(truth.contact)
+
+    run = follow_block(robot, side, max_s=seconds, on_step=log)
     robot.close()
     sensor = 5 if side == "right" else 0
     readings = [s.proximity[sensor] for s in run.samples]
     distance = travel_mm([s.wheel_counts for s in run.samples])
-    return LabelledRun(readings, distance, opening_starts(labels),
-                       f"{world} seed {seed} {heading}")
+    first_touch = next((i for i, t in enumerate(touched) if t), len(readings))
+    return (LabelledRun(readings, distance, opening_starts(labels, skip_initial=True),
+                        f"{world} seed {seed} {heading}"), first_touch)
 
 
 def shipped_runs() -> list[LabelledRun]:
@@ -86,7 +98,8 @@ def main() -> None:
     pick = shipped_runs()
     source = "shipped traces: " + ", ".join(r.name for r in pick)
     if not pick:
-        pick = [record(PICK_WORLD, s, h, args.seconds) for s in PICK_SEEDS for h in ("cw", "ccw")]
+        pick = [record(PICK_WORLD, s, h, args.seconds)[0] for s in PICK_SEEDS
+                for h in ("cw", "ccw")]
         source = f"no shipped traces; fresh {PICK_WORLD} recordings, seeds {list(PICK_SEEDS)}"
     rows = sweep_thresholds(pick, THRESHOLDS, args.tolerance_mm)
     chosen = best_threshold(rows)
@@ -102,30 +115,39 @@ def main() -> None:
     print(f"\ntesting on fresh recordings: seeds {TEST_SEED_BASE}..."
           f"{TEST_SEED_BASE + args.seeds - 1}, both directions, {args.seconds:g} s each")
     for thr, label in ((chosen, "picked"), (default, "default")):
-        total_tp = total_fp = total_fn = 0
+        totals = {"whole runs": [0, 0, 0], "before the first touch": [0, 0, 0]}
         for world in TEST_WORLDS:
-            tp = fp = fn = 0
+            counts = {k: [0, 0, 0] for k in totals}
             for seed in range(TEST_SEED_BASE, TEST_SEED_BASE + args.seeds):
                 for heading in ("cw", "ccw"):
-                    run = _cache(world, seed, heading, args.seconds)
-                    m = match_openings(detect_openings(run.readings, thr), run.truth,
-                                       args.tolerance_mm, run.distance_mm)
-                    tp, fp, fn = tp + len(m.matches), fp + len(m.false_positives), fn + len(
-                        m.missed)
-            p, r, f = _prf(tp, fp, fn)
-            print(f"  threshold {thr:g} ({label}) on {world}: precision {p:.3f}, recall {r:.3f}"
-                  f", F1 {f:.3f}  (tp {tp}, fp {fp}, missed {fn})")
-            total_tp, total_fp, total_fn = total_tp + tp, total_fp + fp, total_fn + fn
-        p, r, f = _prf(total_tp, total_fp, total_fn)
-        verdict = "meets" if f >= 0.98 else "MISSES"
-        print(f"  threshold {thr:g} ({label}) overall: F1 {f:.3f} -> {verdict} the 0.98 target")
+                    run, cut = _cache(world, seed, heading, args.seconds)
+                    found = detect_openings(run.readings, thr)
+                    for part, end in (("whole runs", len(run.readings)),
+                                      ("before the first touch", cut)):
+                        m = match_openings([i for i in found if i < end],
+                                           [i for i in run.truth if i < end],
+                                           args.tolerance_mm, run.distance_mm)
+                        c = counts[part]
+                        c[0] += len(m.matches)
+                        c[1] += len(m.false_positives)
+                        c[2] += len(m.missed)
+            for part, (tp, fp, fn) in counts.items():
+                p, r, f = _prf(tp, fp, fn)
+                print(f"  threshold {thr:g} ({label}) on {world}, {part}: precision {p:.3f}, "
+                      f"recall {r:.3f}, F1 {f:.3f}  (tp {tp}, fp {fp}, missed {fn})")
+                totals[part] = [a + b for a, b in zip(totals[part], (tp, fp, fn), strict=True)]
+        for part, (tp, fp, fn) in totals.items():
+            f = _prf(tp, fp, fn)[2]
+            verdict = "meets" if f >= 0.98 else "MISSES"
+            print(f"  threshold {thr:g} ({label}) overall, {part}: F1 {f:.3f} -> {verdict} "
+                  "the 0.98 target")
     print(f"({time.perf_counter() - t0:.1f} s)")
 
 
-_RUNS: dict[tuple[str, int, str], LabelledRun] = {}
+_RUNS: dict[tuple[str, int, str], tuple[LabelledRun, int]] = {}
 
 
-def _cache(world: str, seed: int, heading: str, seconds: float) -> LabelledRun:
+def _cache(world: str, seed: int, heading: str, seconds: float) -> tuple[LabelledRun, int]:
     key = (world, seed, heading)
     if key not in _RUNS:
         _RUNS[key] = record(world, seed, heading, seconds)

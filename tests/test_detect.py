@@ -171,6 +171,10 @@ def test_opening_starts_from_truth_labels():
     flicker = ["wall", "door:101", "wall", "door:101", "door:101"] + ["wall"] * 10 + ["door:101"]
     assert opening_starts(flicker, merge_samples=2) == [1, 15]
     assert opening_starts(flicker, merge_samples=0) == [1, 3, 15]
+    # an opening already beside the robot when the recording starts did not start in it
+    assert opening_starts(["door:101", "door:101", "wall", "corner:A"]) == [0, 3]
+    assert opening_starts(["door:101", "door:101", "wall", "corner:A"], skip_initial=True) == [3]
+    assert opening_starts(["wall", "door:101"], skip_initial=True) == [1]
     # two different places back to back are two openings
     assert opening_starts(["door:101", "corner:A"]) == [0, 1]
     with pytest.raises(ValueError):
