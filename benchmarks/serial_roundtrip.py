@@ -16,6 +16,8 @@ with baud emulation.
 from __future__ import annotations
 
 import argparse
+import os
+import statistics
 import subprocess
 import sys
 import time
@@ -28,8 +30,8 @@ TARGET_READS_S_NO_DELAY = 2000
 TARGET_LINE_FRACTION = 0.95
 
 
-def measure(baud: int, seconds: float) -> tuple[float, float]:
-    """(reads per second, mean bytes per transaction) for one line rate."""
+def measure(baud: int, seconds: float) -> tuple[float, float, float]:
+    """(reads per second, the median read's rate, mean bytes per transaction) at one rate."""
     server = subprocess.Popen(
         [sys.executable, "-m", "bard_lab.cli", "serve", "--pty", "--baud", str(baud),
          "--seed", "0"],
@@ -43,18 +45,23 @@ def measure(baud: int, seconds: float) -> tuple[float, float]:
             robot.proximity()
         n = 0
         reply_bytes = 0
+        durations = []
         t0 = time.perf_counter()
         end = t0 + seconds
-        while time.perf_counter() < end:
+        now = t0
+        while now < end:
             values = robot.proximity()
+            t = time.perf_counter()
+            durations.append(t - now)
+            now = t
             reply_bytes += len(KHEPERA.encode_reply("N", values))
             n += 1
-        elapsed = time.perf_counter() - t0
+        elapsed = now - t0
         robot.close()
     finally:
         server.terminate()
         server.wait(10)
-    return n / elapsed, command_bytes + reply_bytes / n
+    return n / elapsed, 1.0 / statistics.median(durations), command_bytes + reply_bytes / n
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -63,21 +70,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=3.0)
     args = parser.parse_args(argv)
     ok = True
-    print(f"{'baud':>7}  {'reads/s':>9}  {'bytes/txn':>9}  {'line limit/s':>12}  "
-          f"{'of limit':>8}  target")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"# {args.seconds:g} s per rate; {os.cpu_count()} CPUs, load average {load:.2f} "
+          f"(other processes delay every wake-up, and each read needs three)")
+    print(f"{'baud':>7}  {'reads/s':>9}  {'median/s':>9}  {'bytes/txn':>9}  "
+          f"{'line limit/s':>12}  {'of limit':>8}  {'median':>7}  target (on reads/s)")
     for baud in args.bauds:
-        rate, txn_bytes = measure(baud, args.seconds)
+        rate, median_rate, txn_bytes = measure(baud, args.seconds)
         if baud == 0:
             passed = rate >= TARGET_READS_S_NO_DELAY
-            print(f"{baud:>7}  {rate:>9.0f}  {txn_bytes:>9.1f}  {'-':>12}  {'-':>8}  "
+            print(f"{baud:>7}  {rate:>9.0f}  {median_rate:>9.0f}  {txn_bytes:>9.1f}  "
+                  f"{'-':>12}  {'-':>8}  {'-':>7}  "
                   f">= {TARGET_READS_S_NO_DELAY}/s: {'met' if passed else 'MISSED'}")
         else:
             limit = baud / (khepera.BITS_PER_CHAR * txn_bytes)
             fraction = rate / limit
             passed = fraction >= TARGET_LINE_FRACTION
-            print(f"{baud:>7}  {rate:>9.1f}  {txn_bytes:>9.1f}  {limit:>12.1f}  "
-                  f"{fraction:>8.1%}  >= {TARGET_LINE_FRACTION:.0%}: "
-                  f"{'met' if passed else 'MISSED'}")
+            print(f"{baud:>7}  {rate:>9.1f}  {median_rate:>9.1f}  {txn_bytes:>9.1f}  "
+                  f"{limit:>12.1f}  {fraction:>8.1%}  {median_rate / limit:>7.1%}  "
+                  f">= {TARGET_LINE_FRACTION:.0%}: {'met' if passed else 'MISSED'}")
         ok = ok and passed
     return 0 if ok else 1
 

@@ -144,18 +144,21 @@ def test_server_going_away_is_link_lost():
         robot.close()
 
 
-def test_baud_emulated_reads_take_the_line_time():
-    server, thread = _start("pty", baud=38400)
-    try:
-        robot = KRobot(server.connect_string)
-        robot.proximity()
-        n = 20
-        t0 = time.monotonic()
-        for _ in range(n):
-            reply_len = len(",".join(map(str, robot.proximity()))) + 4  # n, ... \r\n
-        per_read = (time.monotonic() - t0) / n
-        robot.close()
-    finally:
-        server.close()
-        thread.join(2)
-    assert per_read >= khepera.line_time_s(2 + reply_len, 38400) * 0.9
+def test_baud_emulated_reads_never_beat_the_line():
+    """Each read takes at least the line time of its own bytes (never early), at two rates."""
+    from bard_lab.protocol import KHEPERA
+
+    for baud in (38400, 19200):
+        server, thread = _start("pty", baud=baud, noise=True)
+        try:
+            robot = KRobot(server.connect_string)
+            for _ in range(15):
+                t0 = time.perf_counter()
+                values = robot.proximity()
+                took = time.perf_counter() - t0
+                n_chars = len(b"N\n") + len(KHEPERA.encode_reply("N", values))
+                assert took >= khepera.line_time_s(n_chars, baud)
+            robot.close()
+        finally:
+            server.close()
+            thread.join(2)

@@ -42,6 +42,7 @@ import threading
 import time
 import traceback
 import tty
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -55,8 +56,6 @@ from .robot import SimRobot
 ADC_VALUES = (512, 512, 512, 0, 0, 0)
 #: How often the simulation is caught up with the wall clock while the motors run (s).
 TICK_S = 0.02
-#: The loop sleeps until this long before a reply is due, then polls the clock (s).
-SPIN_S = 0.0006
 #: How long a refused second TCP client may stay connected without sending a command (s).
 REFUSED_LINGER_S = 5.0
 
@@ -359,6 +358,41 @@ class LineFramer:
         self._overflow = False
 
 
+class WakeLatency:
+    """How late the serving loop wakes from its timed waits: the low quartile of the last
+    ``keep`` samples, at most ``cap_s``. A serial line has no such delay (the UART sends on
+    its own), so the transport wakes that much early for a due reply and waits out the rest
+    by polling the clock: replies leave on time, never early. (A command's arrival is dated
+    when the loop notices it, which may be a little late; dating it earlier could make a
+    reply beat the line.)
+
+    Example:
+        >>> w = WakeLatency()
+        >>> for late in (0.0002, 0.0001, 0.0003, 0.0002):
+        ...     w.add(late)
+        >>> w.estimate()
+        0.0002
+    """
+
+    def __init__(self, keep: int = 64, cap_s: float = 0.001) -> None:
+        self.samples: deque[float] = deque(maxlen=keep)
+        self.cap_s = cap_s
+        self._estimate = 0.0
+        self._fresh = True
+
+    def add(self, late_s: float) -> None:
+        if late_s >= 0.0:
+            self.samples.append(min(late_s, self.cap_s))
+            self._fresh = False
+
+    def estimate(self) -> float:
+        if not self._fresh:
+            ordered = sorted(self.samples)
+            self._estimate = ordered[len(ordered) // 4]
+            self._fresh = True
+        return self._estimate
+
+
 class _Transport:
     """What both servers share: the line clock (baud emulation) and the serving loop."""
 
@@ -370,6 +404,7 @@ class _Transport:
         self.baud = baud
         self.char_s = khepera.line_time_s(1, baud)
         self.framer = LineFramer(engine.profile.max_line_chars)
+        self.latency = WakeLatency()
         # a plain flag, not a threading.Event: stop() runs in signal handlers, and Event.set()
         # there can deadlock on the lock the interrupted Event.wait() holds
         self._stopping = False
@@ -419,18 +454,32 @@ class _Transport:
         return min(times) if times else None
 
     def _timeout(self, now: float) -> float:
-        """How long the loop may wait: it wakes ``SPIN_S`` early for the next due reply."""
+        """How long the loop may wait: until the next reply is due (less the loop's usual
+        wake-up delay, see :class:`WakeLatency`), or the next tick."""
         due = self._next_due()
         idle = TICK_S if self.engine.busy() else 0.25
         if due is None:
             return idle
-        return max(0.0, min(idle, due - now - SPIN_S))
+        return max(0.0, min(idle, due - now - self.latency.estimate()))
+
+    def _wait(self, fds: list, timeout: float) -> tuple[list, float]:
+        """select() on ``fds``; returns the ready ones and the time of waking. A timed wait
+        that ran out adds a sample to :attr:`latency`."""
+        began = time.monotonic()
+        readable, _, _ = select.select(fds, [], [], timeout)
+        woke = time.monotonic()
+        if not readable and timeout > 0:
+            self.latency.add(woke - began - timeout)
+        return readable, woke
 
     def _spin_to_due(self) -> None:
-        """Wait out the last fraction of a millisecond to the next due reply by polling the
-        clock: select() alone wakes up too late for an exact 38400-baud line."""
+        """The loop woke a little early for a due reply: poll the clock for the rest (at most
+        the wake-up delay estimate), so that no reply leaves before its time."""
         due = self._next_due()
-        if due is not None and due - time.monotonic() <= SPIN_S:
+        if due is None:
+            return
+        left = due - time.monotonic()
+        if 0.0 < left <= self.latency.estimate() + 1e-4:
             while time.monotonic() < due:
                 pass
 
@@ -496,7 +545,7 @@ class PtyServer(_Transport):
         while not self._stopping:
             now = time.monotonic()
             timeout = self._timeout(now) if self._connected else 0.02
-            readable, _, _ = select.select([master, self._wake_r], [], [], min(timeout, 0.25))
+            readable, arrived = self._wait([master, self._wake_r], min(timeout, 0.25))
             if self._stopping:
                 break
             readable = [fd for fd in readable if fd == master]
@@ -522,7 +571,7 @@ class PtyServer(_Transport):
                     self._connected = True
                     self.clients_served += 1
                 if data:
-                    self._received(data, time.monotonic())
+                    self._received(data, arrived)
             self._spin_to_due()
             now = time.monotonic()
             self._due_work(now)
@@ -580,7 +629,7 @@ class TcpServer(_Transport):
             if self.client is not None:
                 watch.append(self.client)
             timeout = min(self._timeout(now), 0.25)
-            readable, _, _ = select.select(watch, [], [], timeout)
+            readable, arrived = self._wait(watch, timeout)
             if self._stopping:
                 break
             now = time.monotonic()
@@ -590,7 +639,7 @@ class TcpServer(_Transport):
                 except OSError:
                     data = b""
                 if data:
-                    self._received(data, now)
+                    self._received(data, arrived)
                 else:
                     self._drop_client()
             if self.listener in readable:
