@@ -471,6 +471,31 @@ def test_toggle_is_not_resent_after_a_bad_reply(fake, link):
     robot.close()
 
 
+@pytest.mark.parametrize("late_s", [0.0, 0.1])
+def test_interrupted_exchange_leaves_the_link_usable(fake, link, late_s):
+    """Ctrl-C between a command and its reply (here raised from the log hook right after the
+    write): the reply, there already or still to come, must not be taken for the next one's."""
+    armed = []
+
+    def hook(entry) -> None:
+        if armed and entry.direction == ">" and entry.data == b"H\n":
+            armed.clear()
+            raise KeyboardInterrupt
+
+    robot = _robot(link.url(), log=hook)
+    robot.set_speed(3, 4)
+    armed.append(True)
+    if late_s:
+        link.faults.append(f"stall:{late_s}")
+    with pytest.raises(KeyboardInterrupt):
+        robot.wheel_counts()
+    if not late_s:
+        time.sleep(0.05)  # the H reply is there, unread
+    assert robot.proximity() == list(fake.last_values)  # not the stale "h,..." line
+    assert robot.wheel_counts() == tuple(fake.counts)
+    robot.close()
+
+
 def test_disconnect_is_link_lost(fake, link):
     robot = _robot(link.url())
     link.faults.append("cut")
