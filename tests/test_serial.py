@@ -546,3 +546,20 @@ def test_seeded_random_faults_never_yield_a_wrong_value(fake, link):
     link.always = None
     assert good > 100 and len(damaged) > 40
     robot.close()
+
+
+def test_ports_command_lists_adapters(monkeypatch, capsys):
+    from bard_lab import cli, serial_robot
+
+    fake_ports = [("/dev/ttyUSB0", "FT232R USB UART [USB VID:PID=0403:6001]"), ("/dev/ttyS0", "")]
+    monkeypatch.setattr(serial_robot, "list_ports", lambda: fake_ports)
+    assert cli.main(["ports"]) == 0
+    out = capsys.readouterr().out
+    assert "/dev/ttyUSB0  FT232R USB UART" in out and "/dev/ttyS0" not in out
+    assert cli.main(["ports", "--all"]) == 0
+    assert "/dev/ttyS0" in capsys.readouterr().out
+    monkeypatch.setattr(serial_robot, "list_ports", lambda: [("/dev/ttyS0", "")])
+    assert cli.main(["ports"]) == 0
+    out = capsys.readouterr().out
+    assert "no serial adapters found (1 without a description: --all shows them)" in out
+    assert "bard-lab serve --pty" in out
