@@ -41,7 +41,6 @@ import sys
 import threading
 import time
 import traceback
-import tty
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -408,8 +407,9 @@ class _Transport:
         # a plain flag, not a threading.Event: stop() runs in signal handlers, and Event.set()
         # there can deadlock on the lock the interrupted Event.wait() holds
         self._stopping = False
-        self._wake_r, self._wake_w = os.pipe()
-        os.set_blocking(self._wake_w, False)
+        # a socket pair, not a pipe: select() takes sockets on every system, Windows too
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._wake_w.setblocking(False)
         self._running = threading.Event()
         self._finished = threading.Event()
         self._serving_ident = 0
@@ -429,7 +429,7 @@ class _Transport:
         """Ask :meth:`serve_forever` to return (from any thread or a signal handler)."""
         self._stopping = True
         try:
-            os.write(self._wake_w, b"!")  # wake the loop from its select()
+            self._wake_w.send(b"!")  # wake the loop from its select()
         except OSError:
             pass
 
@@ -504,11 +504,8 @@ class _Transport:
             self._finished.set()
 
     def _close_wake(self) -> None:
-        for fd in (self._wake_r, self._wake_w):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
+        for sock in (self._wake_r, self._wake_w):
+            sock.close()
 
     def _serve(self) -> None:  # pragma: no cover - each transport has its own
         raise NotImplementedError
@@ -530,7 +527,12 @@ class PtyServer(_Transport):
     """
 
     def __init__(self, engine: KheperaEngine, baud: int = khepera.DEFAULT_BAUD) -> None:
+        if not hasattr(os, "openpty"):
+            raise OSError("this system has no pseudo-terminals (Windows?): use "
+                          "`bard-lab serve --tcp 0` and connect to the socket:// address")
         self.master, slave = os.openpty()
+        import tty  # POSIX only (the pty server is; the TCP one runs everywhere)
+
         tty.setraw(slave)  # kept by the pty for every client that opens it
         self.connect_string = os.ttyname(slave)
         # Hold no slave fd: the master then reports a hang-up whenever no client has it open,
