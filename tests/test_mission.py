@@ -323,9 +323,6 @@ def test_a_place_the_truth_shows_as_another_is_a_miscount():
 
 # ---- real missions in the simulator ---------------------------------------------------------
 
-sim = pytest.importorskip("bard_lab.sim.robot")
-
-
 def sim_robot(world, seed, start, heading):
     import bard_lab
 
