@@ -169,8 +169,10 @@ def test_garbage_collection_stops_both(khepera):
 
 # ---- a real Jupyter kernel -----------------------------------------------------------------
 def _execute(kc, code: str, timeout_s: float = 30.0) -> tuple[str, dict]:
-    """Run a cell; return (stdout text, the execute_reply content)."""
-    msg_id = kc.execute(code)
+    """Run a cell; return (stdout text, the execute_reply content). ``stop_on_error=False``:
+    a failing cell must not make the kernel abort the next cells sent (it does that for a
+    moment after an error otherwise)."""
+    msg_id = kc.execute(code, stop_on_error=False)
     out = []
     end = time.monotonic() + timeout_s
     while True:
@@ -214,7 +216,7 @@ def test_jupyter_failing_and_interrupted_cells_stop_every_open_robot(khepera):
         # a cell that is interrupted (the kernel's Ctrl-C) while both robots drive
         msg_id = kc.execute(
             "sim.set_speed(6, 6)\nk.set_speed(6, 6)\nprint('looping', flush=True)\n"
-            "while True:\n    time.sleep(0.01)\n"
+            "while True:\n    time.sleep(0.01)\n", stop_on_error=False,
         )
         end = time.monotonic() + 30
         while khepera.speeds_sent()[-1] != "D,6,6" and time.monotonic() < end:
