@@ -143,9 +143,11 @@ class WallFollowParams:
     cruise_speed_units: int = 10
     turn_delta_units: int = 3
     rule: str = "paper"
-    set_point_counts: float = 750.0
+    set_point_counts: float = 850.0
     kp_units_per_count: float = 0.004
     kp_max_units: float = 0.6
+    recover_steps: int = 8
+    recover_kp_max_units: float = 1.5
     kd_units_per_count: float = 0.015
     ki_units_per_count: float = 0.0002
     integral_max_units: float = 0.8
@@ -162,7 +164,7 @@ class WallFollowParams:
     seek_turn_units: int = 0
     hold_steps: int = 0
     wall_back_counts: int = 60
-    opening_threshold_counts: float = 250.0
+    opening_threshold_counts: float = 275.0
     rearm_counts: float | None = None
     wall_ahead_counts: int = 500
     period_s: float = 0.15
@@ -293,9 +295,9 @@ class WallFollower:
 
     Example:
         >>> f = WallFollower("right")
-        >>> f.step([0, 0, 0, 0, 0, 750, 0, 0])     # wall at the set-point: straight on
+        >>> f.step([0, 0, 0, 0, 0, 850, 0, 0])     # wall at the set-point: straight on
         (10, 10)
-        >>> f.step([0, 0, 0, 0, 0, 950, 0, 0])     # too close (and closing): turn away
+        >>> f.step([0, 0, 0, 0, 0, 990, 0, 0])     # too close (and closing): turn away
         (10, 11)
         >>> f.step([0, 0, 0, 0, 0, 40, 0, 0]), f.opening, f.state   # a door
         ((10, 10), True, 'opening')
@@ -323,6 +325,7 @@ class WallFollower:
         self._carry_turn = 0.0
         self._integral = 0.0
         self._settle = 0
+        self._recover = 0
         self._last_side: float | None = None
         self._turn_run = 0
 
@@ -345,6 +348,7 @@ class WallFollower:
             # the reading still rises for a few steps as the sensor passes the wall's end:
             # that is not the robot closing in, so the drift term waits
             self._settle = p.settle_steps
+            self._recover = p.recover_steps
         self.wall_ahead = max(values[2], values[3]) >= p.wall_ahead_counts
         diag = values[self.diag_sensor]
         if self.state == "following":
@@ -406,7 +410,9 @@ class WallFollower:
             # straight), so the reading settles at the set-point, not beside it
             self._integral = max(-p.integral_max_units, min(
                 p.integral_max_units, self._integral + p.ki_units_per_count * error))
-        u = max(-p.kp_max_units, min(p.kp_max_units, p.kp_units_per_count * error))
+        cap = p.recover_kp_max_units if self._recover > 0 else p.kp_max_units
+        self._recover -= 1
+        u = max(-cap, min(cap, p.kp_units_per_count * error))
         u += self._integral
         if diag > p.diag_too_close_counts:
             u += p.nose_turn_units
