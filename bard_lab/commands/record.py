@@ -27,7 +27,9 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
+import signal
 import sys
+import threading
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -35,6 +37,10 @@ from typing import Any
 HELP = "record a sensor trace from the simulator or a robot on a serial port"
 
 BEHAVIORS = ("follow-wall", "find-wall", "manual")
+
+
+#: How long past --seconds a behaviour may run to finish what it is doing (a corner turn).
+_BACKSTOP_S = 15.0
 
 
 class _TimeUp(Exception):  # noqa: N818 - not an error: the recording's time is over
@@ -82,6 +88,32 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="a JSON file describing the robot's IR calibration, stored in "
                         "the trace's metadata")
     parser.add_argument("--quiet", action="store_true", help="no progress display")
+
+
+class _CtrlC:
+    """Remember a Ctrl-C as well as raising it: a KeyboardInterrupt that lands inside a pymunk
+    callback is swallowed there ("Exception ignored from cffi callback"), so the recorder also
+    checks this flag at every row and raises it again."""
+
+    def __init__(self) -> None:
+        self.pressed = False
+        self._old: Any = None
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        self.pressed = True
+        raise KeyboardInterrupt
+
+    def __enter__(self) -> _CtrlC:
+        if threading.current_thread() is threading.main_thread():
+            try:
+                self._old = signal.signal(signal.SIGINT, self._handler)
+            except (ValueError, OSError):  # not allowed here (embedded interpreter)
+                self._old = None
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
 
 
 def _check_target(args: argparse.Namespace) -> None:
@@ -209,13 +241,19 @@ def record(args: argparse.Namespace, argv_text: str | None = None) -> tuple[str,
             meta["calibration"] = calibration
         t0 = robot.time
         end_s = t0 + args.seconds
+        # rows at or past this time end the recording; follow_block keeps its own time limit,
+        # so while it runs this is only a backstop (a corner turn in progress at the end)
+        limit = {"s": end_s}
 
         def on_row(row: dict[str, Any]) -> None:
+            if ctrl_c.pressed:
+                raise KeyboardInterrupt
             progress.update(row["t_s"] - t0, row)
-            if row["t_s"] >= end_s:
+            if row["t_s"] >= limit["s"]:
                 raise _TimeUp
 
-        with Recorder(robot, args.out, ambient=args.ambient, meta=meta, on_row=on_row) as rec:
+        with _CtrlC() as ctrl_c, Recorder(robot, args.out, ambient=args.ambient, meta=meta,
+                                          on_row=on_row) as rec:
             bot = rec.robot
             extra: dict[str, Any] = {}
             try:
@@ -231,6 +269,7 @@ def record(args: argparse.Namespace, argv_text: str | None = None) -> tuple[str,
                         extra["wall_found"] = bool(found.found)
                     # wall following averages several reads per step: log its steps instead
                     rec.log_reads = False
+                    limit["s"] = end_s + _BACKSTOP_S
                     run = follow_block(bot, args.side, max_s=max(0.0, end_s - bot.time),
                                        params=params, on_step=rec.on_step)
                     extra["stopped"] = run.reason
