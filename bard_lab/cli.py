@@ -23,7 +23,9 @@ COMMANDS = {
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser; with ``only``, just that subcommand's module is imported (the
+    others get a bare entry), so ``bard-lab demo`` does not pay for loading the grader."""
     parser = argparse.ArgumentParser(
         prog="bard-lab",
         description="BARD Lab: the BARD mail-delivery robot (Khepera) in simulation and on "
@@ -34,15 +36,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"bard-lab {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, module_name in COMMANDS.items():
-        try:
-            module = import_module(module_name)
-        except ModuleNotFoundError as exc:
-            if exc.name != module_name:
-                raise  # a real bug inside the command, not a missing command
-            # A command whose module is not installed still shows up, and says so.
-            p = sub.add_parser(name, help=f"(unavailable: {exc})")
-            p.set_defaults(_unavailable=f"bard-lab {name} is unavailable: {exc}")
+        if only is not None and name != only:
+            sub.add_parser(name)
             continue
+        module = import_module(module_name)
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)
         module.configure(p)
         p.set_defaults(_run=module.run)
@@ -50,13 +47,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    only = argv[0] if argv and argv[0] in COMMANDS else None
+    parser = build_parser(only)
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
-        return 2
-    if getattr(args, "_unavailable", None):
-        print(args._unavailable, file=sys.stderr)
         return 2
     try:
         return int(args._run(args) or 0)

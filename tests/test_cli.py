@@ -10,13 +10,15 @@ import pytest
 from bard_lab.cli import COMMANDS, build_parser, main
 
 
-def test_every_command_is_available():
+def test_every_command_is_listed_with_its_help(capsys):
+    assert main([]) == 2
+    out = capsys.readouterr().out
+    for name in COMMANDS:
+        assert name in out
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
-    for name in COMMANDS:
-        p = sub.choices[name]
-        problem = p.get_default("_unavailable")
-        assert problem is None, f"bard-lab {name}: {problem}"
+    assert set(sub.choices) == set(COMMANDS)
+    assert all(sub.choices[name].description for name in COMMANDS)
 
 
 @pytest.mark.parametrize("name", sorted(COMMANDS))
@@ -25,11 +27,6 @@ def test_command_help(name, capsys):
         main([name, "--help"])
     assert exc.value.code == 0
     assert f"bard-lab {name}" in capsys.readouterr().out
-
-
-def test_no_command_prints_help_and_fails(capsys):
-    assert main([]) == 2
-    assert "COMMAND" in capsys.readouterr().out
 
 
 def test_unknown_command_is_a_usage_error():
