@@ -60,14 +60,14 @@ def test_moves_built_on_the_primitives_run_in_real_time(served):
     robot = KRobot(served.connect_string)
     x0 = served.engine.robot.truth().x_mm, served.engine.robot.truth().y_mm
     t0 = time.monotonic()
-    robot.move_forward(24, speed_units=30)  # 300 pulses at 3000 pulses/s: about 0.1 s
+    robot.move_forward(24, speed_units=15)  # 300 pulses at 1500 pulses/s: about 0.2 s
     elapsed = time.monotonic() - t0
     truth = served.engine.robot.truth()
     moved = ((truth.x_mm - x0[0]) ** 2 + (truth.y_mm - x0[1]) ** 2) ** 0.5
     assert moved == pytest.approx(24, abs=3)
-    assert elapsed >= 0.09  # the virtual robot takes the time the real one would
+    assert elapsed >= 0.19  # the virtual robot takes the time the real one would
     heading = truth.heading_deg
-    robot.turn_left(90, speed_units=30)
+    robot.turn_left(90, speed_units=15)
     turned = (served.engine.robot.truth().heading_deg - heading) % 360
     assert turned == pytest.approx(90, abs=6)
     robot.close()
