@@ -440,8 +440,13 @@ def test_serve_prints_the_connect_string_and_stops_cleanly(how, sig):
             assert target.startswith("socket://127.0.0.1:")
             port = int(target.rsplit(":", 1)[1])
             with socket.create_connection(("127.0.0.1", port), timeout=2) as sock:
-                sock.sendall(b"B\n")
-                assert _read_lines(lambda: sock.recv(99), 1) == [b"b,0.00,5.01\r\n"]
+                sock.sendall(b"B\nN\n")
+                lines = _read_lines(lambda: sock.recv(99), 2)
+            assert lines[0] == b"b,0.00,5.01\r\n"
+            # the options reached the simulator: the same robot, standing still, sees the same
+            twin = SimRobot(seed=4, noise=False, start=(102, "ccw"), baud=0)
+            assert KHEPERA.parse_reply("N", lines[1]) == tuple(twin.proximity())
+            twin.close()
         proc.send_signal(sig)
         assert proc.wait(10) == 0
         assert "served 1 client(s)" in proc.stderr.read()
