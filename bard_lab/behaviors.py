@@ -31,6 +31,7 @@ from numbers import Real
 
 from . import khepera
 from .detect import OpeningDetector
+from .errors import MotionTimeout
 from .robot import Robot
 
 __all__ = [
@@ -153,7 +154,7 @@ class WallFollowParams:
     integral_max_units: float = 0.8
     drift_steps: int = 3
     settle_steps: int = 3
-    diag_too_close_counts: int = 400
+    diag_too_close_counts: int = 300
     nose_turn_units: float = 2.0
     saturated_counts: int = 1000
     saturated_turn_units: float = 1.0
@@ -414,17 +415,17 @@ class WallFollower:
         self._recover -= 1
         u = max(-cap, min(cap, p.kp_units_per_count * error))
         u += self._integral
-        if diag > p.diag_too_close_counts:
-            u += p.nose_turn_units
         hist = self._history
         if hist and self._settle <= 0:
             k = min(len(hist), p.drift_steps)
             u += p.kd_units_per_count * (side - hist[-k]) / k
         self._settle -= 1
-        u = max(-p.turn_delta_units, min(p.turn_delta_units, u))
         if side >= p.saturated_counts:
             # saturated: the reading says nothing of the heading: turn away gently
             u = min(u, p.saturated_turn_units)
+        if diag > p.diag_too_close_counts:
+            u += p.nose_turn_units  # the nose closing in: away, saturated or not
+        u = max(-p.turn_delta_units, min(p.turn_delta_units, u))
         # whole speed units only: carry the fraction to the next step
         self._carry_turn += u
         turn = round(self._carry_turn)
@@ -705,7 +706,10 @@ def turn_corner(
     if kind == "outside":
         ahead = p.corner_advance_mm - float(travelled_mm)
         if ahead != 0:
-            robot.move_forward(ahead, p.move_speed_units)  # backwards if it went too far
+            try:
+                robot.move_forward(ahead, p.move_speed_units)  # backwards if it went too far
+            except MotionTimeout:
+                pass  # blocked (a wall behind or ahead): turn from where it is
         _spin(robot, side, p.corner_turn_deg + heading_error_deg, p.move_speed_units)
     else:
         prox = robot.proximity()
