@@ -105,6 +105,10 @@ class WallFollowParams:
       equal to ``opening_threshold_counts``.
     - ``wall_back_counts``: across an opening the follower holds its course; the wall is back
       when the side reading rises to at least this (or, seeking, first reaches it).
+    - ``confirm_counts`` / ``confirm_steps``: a real opening takes the side reading below
+      ``confirm_counts`` within ``confirm_steps`` steps of the detection; if it does not,
+      the follower counts a false opening (``false_openings``) and goes back to following
+      (the detector itself keeps its exact definition).
     - ``seek_turn_units``: while seeking the wall (a new follower), bend towards the wall side
       by this many units on one wheel (0: straight on).
     - ``hold_steps``: across an opening, steer the mean turn of the last this many steps of
@@ -165,6 +169,8 @@ class WallFollowParams:
     seek_turn_units: int = 0
     hold_steps: int = 0
     wall_back_counts: int = 60
+    confirm_counts: int = 150
+    confirm_steps: int = 2
     opening_threshold_counts: float = 275.0
     rearm_counts: float | None = None
     wall_ahead_counts: int = 500
@@ -326,6 +332,9 @@ class WallFollower:
         self._carry_turn = 0.0
         self._integral = 0.0
         self._settle = 0
+        self._opened_at = 0
+        self._confirmed = True
+        self.false_openings = 0
         self._recover = 0
         self._last_side: float | None = None
         self._turn_run = 0
@@ -340,9 +349,20 @@ class WallFollower:
         self.wall_back = False
         if self.opening:
             self.state = "opening"
-        elif (self.state == "seeking" and side >= p.wall_back_counts) or (
+            self._opened_at = self.steps
+            self._confirmed = False
+        elif self.state == "opening" and not self._confirmed:
+            if side < p.confirm_counts:
+                self._confirmed = True
+            elif self.steps - self._opened_at >= p.confirm_steps:
+                # the reading never fell low: drift or noise, not a door or corner
+                self.state = "following"
+                self.wall_back = True
+                self.false_openings += 1
+        if not (self.opening or self.wall_back) and (
+                (self.state == "seeking" and side >= p.wall_back_counts) or (
                 self.state == "opening" and side >= p.wall_back_counts
-                and self._last_side is not None and side > self._last_side):
+                and self._last_side is not None and side > self._last_side)):
             # (after an opening the wall is back only once the reading rises again)
             self.state = "following"
             self.wall_back = True

@@ -107,6 +107,18 @@ def test_follower_holds_course_through_an_opening_and_reports_wall_back():
     assert f.detector.detections == detect_openings(seq, P.opening_threshold_counts)
 
 
+def test_a_drop_that_does_not_go_low_is_not_an_opening_for_the_follower():
+    f = WallFollower("right")
+    states = []
+    for v in [850, 860, 550, 560, 600, 700]:   # a drop of 310 (detected), then it stays high
+        f.step(readings("right", v))
+        states.append((f.state, f.opening, f.wall_back))
+    assert states[2] == ("opening", True, False)
+    assert states[3][0] == "opening"
+    assert states[4] == ("following", False, True) and f.false_openings == 1
+    assert f.detector.detections == [2]        # the detector keeps its exact definition
+
+
 def test_new_follower_seeks_before_following():
     f = WallFollower("left")
     c = P.cruise_speed_units
