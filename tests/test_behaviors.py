@@ -110,7 +110,7 @@ def test_follower_holds_course_through_an_opening_and_reports_wall_back():
 def test_a_drop_that_does_not_go_low_is_not_an_opening_for_the_follower():
     f = WallFollower("right")
     states = []
-    for v in [850, 860, 550, 560, 600, 700]:   # a drop of 310 (detected), then it stays high
+    for v in [850, 860, 550, 540, 530, 600]:   # a drop of 310 (detected), then it stays high
         f.step(readings("right", v))
         states.append((f.state, f.opening, f.wall_back))
     assert states[2] == ("opening", True, False)
