@@ -23,6 +23,13 @@ def connect(target: str = "sim", **options: Any) -> Robot:
     Simulator options: ``world`` (name, path or World), ``seed``, ``noise``,
     ``pose=(x_mm, y_mm, heading_deg)`` or ``start=(office, "cw"|"ccw")``, ``baud``.
     Serial options: ``baud``, ``timeout_s``, ``log`` (see :class:`bard_lab.KRobot`).
+
+    Example:
+        >>> robot = connect("sim", seed=3, noise=False, pose=(60.0, 300.0, 90.0))
+        >>> robot.set_speed(5, 5); robot.sleep(1.0); robot.stop()
+        >>> robot.truth().y_mm > 300
+        True
+        >>> robot.close()
     """
     if not isinstance(target, str) or not target:
         raise ValueError(f"connect() needs 'sim' or a serial port/URL, got {target!r}")

@@ -31,6 +31,7 @@ SETUP_SH = """#!/usr/bin/env bash
 # Gradescope runs this once, as root, when it builds the autograder image.
 set -euo pipefail
 export DEBIAN_FRONTEND=noninteractive
+apt-get update -q
 apt-get install -y -q python3 python3-venv python3-pip
 python3 -m venv /opt/bard-lab-worker
 /opt/bard-lab-worker/bin/python -m pip install -q /autograder/source/kit
