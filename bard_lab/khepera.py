@@ -61,6 +61,24 @@ ADC_CHANNELS = 6
 #: Extension-bus relative addresses 0..63 (RoadNarrows KheExtBusAddrMax).
 EXT_BUS_ADDR_MAX = 63
 
+# --- Limits of the serial commands' arguments and replies -----------------------------------
+#: PID gains for A and F: K-Team's defaults are at most 4000 (kMatlab); 16-bit positive assumed
+#: (UNCONFIRMED).
+PID_GAIN_MAX = 32767
+#: J acceleration argument: one byte assumed (kMatlab/KiKS default 64, kRobot 35; UNCONFIRMED).
+PROFILE_ACCEL_MAX = 255
+#: L action: 0 = off, 1 = on, 2 = toggle (kMatlab kLED; Webots tcpip.c).
+LED_TOGGLE = 2
+#: Turret ids 0..31 (RoadNarrows KheTidDict: 0-23 K-Team, 24-31 users).
+TURRET_ID_MAX = 31
+#: One byte on the extension bus (R reply, W data).
+BYTE_MAX = 255
+#: Measured speeds (E) and controller errors (K): a signed 16-bit register is assumed
+#: (UNCONFIRMED).
+INT16_MIN, INT16_MAX = -(2**15), 2**15 - 1
+#: Longest command or reply line either side accepts (the longest real one is N's, 45 chars).
+MAX_LINE_CHARS = 128
+
 # --- Sensors -----------------------------------------------------------------------------
 SENSOR_COUNT = 8
 #: 10-bit readings (Khepera Simulator manual): 0 = nothing in view, 1023 = very close.
@@ -70,9 +88,18 @@ SENSOR_NAMES = (
     "left 90", "left 45", "front-left", "front-right",
     "right 45", "right 90", "back-right", "back-left",
 )
-#: The side sensors a wall follower uses.
+#: Sensor indices by role: the side sensors a wall follower reads, the diagonal ones that see
+#: a wall coming up ahead on that side, the two front sensors, the two rear ones.
 LEFT_SIDE = 0
+LEFT_DIAGONAL = 1
+FRONT_LEFT = 2
+FRONT_RIGHT = 3
+RIGHT_DIAGONAL = 4
 RIGHT_SIDE = 5
+BACK_RIGHT = 6
+BACK_LEFT = 7
+#: Encoder pulses per second for one speed unit (1 unit = 1 pulse per 10 ms).
+PULSES_PER_S_PER_UNIT = 100
 #: The proximity sensors are refreshed every 20 ms (KiKS, quoting the Khepera manual).
 IR_REFRESH_S = 0.020
 #: Ambient (O) readings in the dark: about 500; low values mean bright

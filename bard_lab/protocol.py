@@ -31,23 +31,16 @@ from dataclasses import dataclass, field
 
 from . import khepera
 from .errors import RobotError
-
-# --- limits the fact sheet implies but khepera.py does not (yet) hold -------------------------
-# (asked of the lead: move them into khepera.py; see docs/protocol.md, "Choices")
-#: PID gains for A and F: K-Team's defaults are at most 4000 (kMatlab); 16-bit positive assumed.
-PID_GAIN_MAX = 32767
-#: J acceleration argument: one byte assumed (kMatlab/KiKS default 64, kRobot 35).
-PROFILE_ACCEL_MAX = 255
-#: L action: 0 = off, 1 = on, 2 = toggle (kMatlab kLED; Webots tcpip.c).
-LED_TOGGLE = 2
-#: Turret ids 0..31 (RoadNarrows KheTidDict: 0-23 K-Team, 24-31 users).
-TURRET_ID_MAX = 31
-#: One byte on the extension bus (R reply, W data).
-BYTE_MAX = 255
-#: Measured speeds (E) and controller errors (K): a signed 16-bit register is assumed for E.
-INT16_MIN, INT16_MAX = -(2**15), 2**15 - 1
-#: Longest command or reply line either side accepts (the longest real one is N's, 45 chars).
-MAX_LINE_CHARS = 128
+from .khepera import (
+    BYTE_MAX,
+    INT16_MAX,
+    INT16_MIN,
+    LED_TOGGLE,
+    MAX_LINE_CHARS,
+    PID_GAIN_MAX,
+    PROFILE_ACCEL_MAX,
+    TURRET_ID_MAX,
+)
 
 
 class ProtocolError(RobotError):

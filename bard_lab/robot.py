@@ -306,7 +306,7 @@ class Robot(ABC):
             return
         sign_l = 1 if left_pulses >= 0 else -1
         sign_r = 1 if right_pulses >= 0 else -1
-        pulses_per_s = speed * 100  # 1 unit = 1 pulse per 10 ms
+        pulses_per_s = speed * khepera.PULSES_PER_S_PER_UNIT
         limit_s = 3.0 * target / pulses_per_s + 2.0
         start_l, start_r = self.wheel_counts()
         t0 = self.time
