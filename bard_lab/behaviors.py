@@ -65,7 +65,7 @@ STOP_REASONS = frozenset({"opening", "wall_back", "wall_ahead"})
 @dataclass(frozen=True)
 class WallFollowParams:
     """Every tunable number of the behaviours, with its unit. Change one with
-    ``dataclasses.replace(WallFollowParams(), set_point_counts=700)``.
+    ``dataclasses.replace(WallFollowParams(), too_close_counts=900)``.
 
     Control step (:func:`follow_wall`):
 
@@ -78,9 +78,11 @@ class WallFollowParams:
 
     Wall following, ``rule="paper"`` (the default; see :class:`WallFollower`):
 
-    - ``set_point_counts``: the side (90 degree) reading the robot keeps; above it is "too
-      close" and turns away, the more the further above (``kp_units_per_count`` per count, at
-      most ``kp_max_units``); below it turns back.
+    - ``too_close_counts`` / ``too_far_counts``: the paper's limits on the side (90 degree)
+      reading. The robot keeps the reading at the set-point, the middle of the two (or
+      ``set_point_counts`` if given); above it is "too close" and turns away, the more the
+      further above (``kp_units_per_count`` per count, at most ``kp_max_units``); below it
+      turns back.
     - ``kd_units_per_count`` and ``drift_steps``: the drift term: the change of the side reading
       over the last ``drift_steps`` steps (a slow fall is the robot drifting off) turns it back
       towards the wall; a rise turns it away.
@@ -92,7 +94,7 @@ class WallFollowParams:
       above this (the nose closing in, or a door's far jamb) adds this turn away, in every state.
     - ``saturated_counts`` / ``saturated_turn_units``: at or above this the side reading says
       nothing more (the sensor saturates near 1023): turn away gently, at most this.
-    - ``rule="bang_bang"`` uses instead the literal limits ``too_close_counts`` (turn away
+    - ``rule="bang_bang"`` uses the limits literally: ``too_close_counts`` (turn away
       above), ``too_far_counts`` (turn back below), ``drift_counts`` (turn back after a fall
       of more than this over ``drift_steps`` steps) and ``max_turn_steps`` (a turn lasts at
       most this many steps in a row); each turn is ``turn_delta_units``.
@@ -148,7 +150,7 @@ class WallFollowParams:
     cruise_speed_units: int = 10
     turn_delta_units: int = 3
     rule: str = "paper"
-    set_point_counts: float = 850.0
+    set_point_counts: float | None = None
     kp_units_per_count: float = 0.004
     kp_max_units: float = 0.6
     recover_steps: int = 8
@@ -162,8 +164,8 @@ class WallFollowParams:
     nose_turn_units: float = 2.0
     saturated_counts: int = 1000
     saturated_turn_units: float = 1.0
-    too_close_counts: int = 650
-    too_far_counts: int = 300
+    too_close_counts: int = 1000
+    too_far_counts: int = 690
     drift_counts: float | None = 150.0
     max_turn_steps: int = 3
     seek_turn_units: int = 0
@@ -233,6 +235,14 @@ class WallFollowParams:
             raise ValueError("find_max_steps must be >= 1")
 
     @property
+    def set_point(self) -> float:
+        """The side reading the paper rule keeps (counts): ``set_point_counts``, or the middle
+        of ``too_far_counts`` and ``too_close_counts``."""
+        if self.set_point_counts is not None:
+            return float(self.set_point_counts)
+        return (self.too_close_counts + self.too_far_counts) / 2
+
+    @property
     def rearm(self) -> float:
         """The re-arm level in counts (``rearm_counts`` or the threshold)."""
         return self.opening_threshold_counts if self.rearm_counts is None else self.rearm_counts
@@ -278,7 +288,8 @@ class WallFollower:
     The rule, ``rule="paper"``: McClarigan & Harlan's, made graded. A steering turn (a
     wheel-speed difference, positive away from the wall) is the sum of
 
-    - a *too-close* term: ``kp_units_per_count * (side - set_point_counts)``, at most
+    - a *too-close* term: ``kp_units_per_count * (side - set_point)`` (the set-point is the
+      middle of ``too_far_counts`` and ``too_close_counts``), at most
       ``kp_max_units`` either way (above the set-point: turn away slightly; below: back);
     - a *drift* term: ``kd_units_per_count`` times the change of the side reading per step over
       the last ``drift_steps`` steps: when it falls slowly the robot is drifting off and turns
@@ -425,7 +436,7 @@ class WallFollower:
         # closer; a falling reading (drifting off) turns back towards the wall, the faster
         # it falls the more (and a rising one away): the change over the last steps is the
         # robot's heading relative to the wall
-        error = side - p.set_point_counts
+        error = side - p.set_point
         if side < p.saturated_counts:
             # the integral learns this robot's motor imperfection (the turn it needs to go
             # straight), so the reading settles at the set-point, not beside it

@@ -45,10 +45,16 @@ def test_follower_rule_is_mirrored(rule):
         assert lft == (r[1], r[0])
 
 
+def test_set_point_is_the_middle_of_the_limits_unless_given():
+    assert P.set_point == (P.too_close_counts + P.too_far_counts) / 2
+    assert replace(P, too_close_counts=900, too_far_counts=500).set_point == 700
+    assert replace(P, set_point_counts=600).set_point == 600
+
+
 def test_paper_rule_turns_away_when_close_and_back_when_drifting():
     f = WallFollower("right")
-    f.step(readings("right", P.set_point_counts))
-    f.step(readings("right", P.set_point_counts + 250))   # closer and closing
+    f.step(readings("right", P.set_point))
+    f.step(readings("right", P.set_point + 250))   # closer and closing
     assert f.action == "away" and ccw_turn(f._speeds(1)) > 0  # away from a right wall = ccw
     falling = (450, 420, 390, 360, 330, 300, 270)            # falling slowly: drifting off
     for side, sign in (("right", -1), ("left", 1)):          # towards a left wall = ccw
@@ -62,7 +68,8 @@ def test_bang_bang_rule_uses_the_limits():
     params = replace(P, rule="bang_bang", opening_threshold_counts=1000, rearm_counts=100)
     f = WallFollower("right", params)
     d = params.turn_delta_units
-    f.step(readings("right", 450))
+    mid = (P.too_close_counts + P.too_far_counts) // 2
+    f.step(readings("right", mid))
     assert f.action == "straight"
     assert ccw_turn(f.step(readings("right", P.too_close_counts + 1))) == d
     assert ccw_turn(f.step(readings("right", P.too_far_counts - 1))) == -d
