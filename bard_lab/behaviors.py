@@ -168,7 +168,7 @@ class WallFollowParams:
     too_far_counts: int = 690
     drift_counts: float | None = 150.0
     max_turn_steps: int = 3
-    seek_turn_units: int = 0
+    seek_turn_units: int = 1
     hold_steps: int = 0
     wall_back_counts: int = 60
     confirm_counts: int = 150

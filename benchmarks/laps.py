@@ -27,7 +27,8 @@ KIND = {"office": "door", "corner": "corner"}
 
 def expected_ring(world: World, heading: str) -> list[str]:
     """The kinds of place met in order from the first office, going ``heading``."""
-    kinds = [KIND[p.kind] for p in world.places]
+    kinds = [KIND[p.kind] if p.kind == "office" or world.corner_kind(p.name) == "outside"
+             else "inside_corner" for p in world.places]
     if heading == "ccw":
         kinds = [kinds[0], *reversed(kinds[1:])]
     return kinds[1:] + kinds[:1]  # the first office is where the robot starts
