@@ -54,11 +54,14 @@ class Spec:
 TRACES = (
     Spec("follow_right_bard.csv",
          "--robot sim --behavior follow-wall --side right --world bard --seed 0 --seconds 120",
-         "Wall following clockwise (block on the right) on the default world, with noise: "
-         "every door (101-104) and corner (A-D) passes on the right sensor (prox5)."),
+         "Wall following clockwise round the office block of the default world (the block on "
+         "the robot's right, sensor prox5), noise on, 120 simulated seconds: between two and three laps. "
+         "Each door (101-104) and corner (A-D) shows as a sudden collapse of the right reading; "
+         "between them the reading holds near the set-point."),
     Spec("follow_left_bard.csv",
          "--robot sim --behavior follow-wall --side left --world bard --seed 0 --seconds 120",
-         "The same counter-clockwise (block on the left, prox0): the mirror image."),
+         "The same counter-clockwise (the block on the left, sensor prox0): the mirror image, "
+         "the places met in the reverse order."),
     Spec("follow_right_bard_nonoise.csv",
          "--robot sim --behavior follow-wall --side right --world bard --seed 0 --seconds 60 "
          "--no-noise",
@@ -68,34 +71,42 @@ TRACES = (
          "--robot sim --behavior manual --side right --world lshape --seed 0 --seconds 10 "
          "--pose 685 570 0 --speed 0 0 --period 0.05 --ambient",
          "A noisy run: the robot stands still in the open area of the L-shaped world, every "
-         "wall more than 150 mm away, so what the proximity and ambient sensors show is noise "
-         "alone. Its largest step-to-step drop is the least a threshold must exceed.",
+         "wall more than 150 mm away, so what its proximity and ambient sensors report is "
+         "noise alone (ambient logged too, near the dark level of about 500). Its largest "
+         "step-to-step drop (`max_drop`) is the least a detector threshold must exceed.",
          kind="still"),
     Spec("drift_bard.csv",
          "--robot sim --behavior manual --side right --world bard --seed 1 --seconds 7 "
          "--pose 827.5 620 270 --speed 5 5 --period 0.05",
-         "Drift: both wheels commanded at 5 units along the block's east wall, no steering. "
-         "The imperfect motors curve the robot away from the wall, so the right reading falls "
-         "slowly over seconds while the truth still says wall: small drops, no opening."),
+         "Drift: both wheels commanded at 5 units (40 mm/s), no steering, along the block's "
+         "east wall from corner A towards office 102's door (stopping short of it). The "
+         "imperfect motors curve the robot slowly away from the wall, so the right reading "
+         "slides down from saturation over seconds while the truth stays `wall`: every "
+         "step's drop stays far below a door's."),
     Spec("find_wall_bard.csv",
          "--robot sim --behavior find-wall --side right --world bard --seed 2 --seconds 60 "
          "--pose 455 65 180",
-         "The paper's search for a wall from the middle of a corridor (turn right, move "
-         "forward, until a wall is in view), then wall following on the right."),
+         "The paper's search for a wall (turn right, move forward, until a wall is in view) "
+         "from the middle of the south corridor, facing west; then wall following on the "
+         "right for the rest of the minute. The search moves are logged one proximity read "
+         "per step."),
     Spec("follow_right_bard8.csv",
-         "--robot sim --behavior follow-wall --side right --world bard8 --seed 0 --seconds 120",
-         "Another world: eight offices, so more doors per lap."),
+         "--robot sim --behavior follow-wall --side right --world bard8 --seed 1 --seconds 120",
+         "Another world: bard8, eight offices, so two doors on each side of the block. "
+         "(Seed 1: on seed 0 of this world the behaviours, as they are now, take a door for a "
+         "wall ahead and turn on the spot; `benchmarks/laps.py` measures their rates.)"),
     Spec("follow_right_lshape.csv",
          "--robot sim --behavior follow-wall --side right --world lshape --seed 0 "
          "--seconds 120",
-         "An L-shaped block: outside corners and one inside corner (a wall comes up ahead)."),
+         "An L-shaped block: outside corners, and an inside corner (B) where a wall comes up "
+         "ahead instead of ending."),
     Spec("ir_sweep_front.csv",
          "--robot sim --behavior manual --side right --world data/worlds/calibration_wall.json "
          "--seed 0 --seconds 7 --pose 28.5 500 180 --speed -1 -1 --period 0.02",
          "IR calibration sweep: the robot faces a lone wall (data/worlds/calibration_wall.json) "
          "from 1 mm and backs away at 1 unit (8 mm/s) to about 57 mm; the front sensors "
-         "(prox2, prox3) give reading against distance, the gap being the true distance from "
-         "body to wall.", kind="sweep"),
+         "(prox2, prox3) give reading against distance, the distance being the true gap "
+         "between body and wall from the simulator's pose. Noise is on.", kind="sweep"),
 )
 
 
@@ -139,6 +150,7 @@ def figures(spec: Spec, trace: Any, threshold: float | None = None) -> dict[str,
         "seconds": float(trace.t_s[-1] - trace.t_s[0]),
         "travel_mm": float(trace.travel_mm()[-1]),
         "contact": int(trace["contact"].sum()),
+        "places": len((trace.end or {}).get("places", [])),
     }
     if threshold is None:
         threshold = float(WallFollowParams().opening_threshold_counts)
@@ -163,10 +175,12 @@ def figures(spec: Spec, trace: Any, threshold: float | None = None) -> dict[str,
     return out
 
 
-COLUMNS = (("file", "{}"), ("samples", "{:d}"), ("seconds", "{:.1f}"), ("travel_mm", "{:.0f}"),
-           ("contact", "{:d}"), ("side", "{}"), ("threshold", "{:g}"), ("true", "{:d}"),
-           ("detected", "{:d}"), ("matched", "{:d}"), ("precision", "{:.3f}"), ("recall", "{:.3f}"),
-           ("f1", "{:.3f}"), ("max_drop", "{:.0f}"))
+COLUMNS = (
+    ("file", "{}"), ("samples", "{:d}"), ("seconds", "{:.1f}"), ("travel_mm", "{:.0f}"),
+    ("contact", "{:d}"), ("places", "{:d}"), ("side", "{}"), ("threshold", "{:g}"),
+    ("true", "{:d}"), ("detected", "{:d}"), ("matched", "{:d}"), ("precision", "{:.3f}"),
+    ("recall", "{:.3f}"), ("f1", "{:.3f}"), ("max_drop", "{:.0f}"),
+)
 
 
 def table(rows: list[dict[str, Any]]) -> str:

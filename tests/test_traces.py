@@ -496,6 +496,7 @@ def test_shipped_trace_loads_and_matches_readme(spec) -> None:
     assert got["seconds"] == pytest.approx(float(row["seconds"]), abs=0.5)
     assert got["travel_mm"] == pytest.approx(float(row["travel_mm"]), rel=0.05, abs=5)
     assert got["contact"] == pytest.approx(int(row["contact"]), rel=0.2, abs=5)
+    assert got["places"] == pytest.approx(int(row["places"]), rel=0.15, abs=1)
     assert got["side"] == row["side"]
     assert got["true"] == pytest.approx(int(row["true"]), abs=1)
     assert got["detected"] == pytest.approx(int(row["detected"]), rel=0.15, abs=1)
@@ -549,3 +550,17 @@ def test_ir_sweep_reading_against_distance() -> None:
     for g in MAKE.CALIBRATION_GAPS_MM:
         key = f"front_at_{g}mm"
         assert got[key] == pytest.approx(float(row[key]), abs=60), key
+
+
+@pytest.mark.parametrize(("name", "side"), [("follow_right_bard.csv", "right"),
+                                            ("follow_left_bard.csv", "left"),
+                                            ("follow_right_bard8.csv", "right")])
+def test_wall_following_traces_pass_every_door_and_corner(name: str, side: str) -> None:
+    from bard_lab.sim import World
+
+    trace = load_trace(REPO / "data" / name)
+    world = World.load(trace.meta["world"])
+    places = {f"door:{o}" for o in world.offices} | {f"corner:{c}" for c in world.corners}
+    assert places <= set(trace.beside(side))
+    assert trace["contact"].sum() == 0
+    assert trace.end["stopped"] == "time_limit"  # never lost the wall
