@@ -11,7 +11,11 @@ therefore steers to an *odometry heading*: the direction the wall runs (``wall_d
 towards or away from the wall in proportion to how far the side reading is from its target,
 within ``max_angle_deg``. The wheels are not quite equal, so odometry drifts by a few degrees
 every 10 cm; ``wall_deg`` is re-learnt all the time as the mean heading over the last
-``learn_mm`` of following.
+``learn_mm`` of following. That drift is steady (a fixed difference of wheel size turns the
+encoder heading by the same amount for every mm driven), so the driver also measures it: the
+change of ``wall_deg`` per mm along each stretch of straight wall, summed over the stretches
+so far (``drift_deg_per_mm``), corrects the heading everywhere, including on the held course
+across an opening and on the way round a corner, where there is no wall to learn from.
 
 Finding places. The paper's idea (McClarigan & Harlan, BARD (2000)): a door or a corner makes
 the side reading fall faster than drift does. The streaming
@@ -85,6 +89,9 @@ class DriveParams:
     seek_retries: int = 2            # not found: turn ``seek_turn_deg`` towards it, try again
     seek_turn_deg: float = 12.0
     seek_mm: float = 150.0           # furthest to drive looking for a wall
+    drift_skip_mm: float = 0.0      # the drift: fitted on stretches of following, less this
+    drift_min_mm: float = 80.0       # ... at their start, at least this long
+    drift_prior_mm: float = 300.0    # shrinks the fit towards no drift until there is data
     stall_s: float = 2.0             # wheels still this long while driving: stuck
     lost_mm: float = 200.0           # following with no wall in view this far: lost
 
@@ -117,6 +124,12 @@ class CorridorDriver:
         self.stall_since_s: float | None = None
         self.entered_mm = 0.0  # how far the robot drove into the office it is in
         self.after_inside_turn = False  # just turned an inside corner: a door may start here
+        self.drift_deg_per_mm = 0.0  # odometry heading drift (unequal wheels), learnt
+        self.raw_deg = 0.0  # the last uncorrected odometry heading
+        self._drift_deg = self._drift_mm = 0.0  # correction so far, odometer when last added
+        self._stretch_start: tuple[float, float] | None = None  # (odometer, raw wall_deg)
+        self._stretch_end: tuple[float, float] | None = None
+        self._sum_turn_deg = self._sum_mm = 0.0  # the drift fit's sums
 
     # ---- sensing and bookkeeping -------------------------------------------------------------
     def _read(self, side: str) -> tuple[int, int, int]:
@@ -155,9 +168,38 @@ class CorridorDriver:
                 "(pushing against a wall?)", expected="the robot moving", seen="no wheel motion")
 
     def _heading_deg(self) -> float:
-        """The heading from the wheel encoders (odometry), degrees counter-clockwise."""
+        """The heading from the wheel encoders (odometry), degrees counter-clockwise,
+        corrected for the drift learnt so far (``drift_deg_per_mm`` per mm travelled)."""
         left, right = self.robot.wheel_counts()
-        return math.degrees((right - left) * self.k.MM_PER_PULSE / self.k.WHEEL_BASE_MM)
+        odometer_mm = (left + right) / 2 * self.k.MM_PER_PULSE
+        self.raw_deg = math.degrees((right - left) * self.k.MM_PER_PULSE / self.k.WHEEL_BASE_MM)
+        self._drift_deg += self.drift_deg_per_mm * (odometer_mm - self._drift_mm)
+        self._drift_mm = odometer_mm
+        return self.raw_deg + self._drift_deg
+
+    def _learn_drift(self, odometer_mm: float) -> None:
+        """Mark where the current stretch of following starts and ends (``wall_deg`` is
+        learnt along it), for the fit of the drift in :meth:`_end_stretch`."""
+        wall_raw = self.wall_deg - self._drift_deg  # the wall's direction in raw odometry
+        if self._stretch_start is None:
+            self._stretch_start = (odometer_mm, wall_raw)
+        self._stretch_end = (odometer_mm, wall_raw)
+
+    def _end_stretch(self) -> None:
+        """The robot is about to change the wall it follows (a spin, a new aim): the change
+        of the learnt wall direction along the stretch just ended, per mm, is the drift of
+        the raw odometry heading. Long stretches are summed into ``drift_deg_per_mm``."""
+        start, end = self._stretch_start, self._stretch_end
+        self._stretch_start = self._stretch_end = None
+        if start is None or end is None:
+            return
+        length_mm = end[0] - start[0] - self.p.drift_skip_mm
+        if length_mm < self.p.drift_min_mm:
+            return
+        # leave out the start of the stretch, where the robot was still settling
+        self._sum_turn_deg += (end[1] - start[1]) * length_mm / (end[0] - start[0])
+        self._sum_mm += length_mm
+        self.drift_deg_per_mm = -self._sum_turn_deg / (self._sum_mm + self.p.drift_prior_mm)
 
     def _steer(self, aim_deg: float) -> tuple[int, int]:
         """Speeds that turn the robot to the odometry heading ``aim_deg``."""
@@ -182,6 +224,9 @@ class CorridorDriver:
         """Follow the wall until an opening starts ("opening") or a wall is ahead ("ahead").
         With ``resume`` (going on after a blip), a side reading already below ``low_counts``
         is an opening too: the detector's previous reading was taken before the blip."""
+        return self._follow_wall(side, deadline_s, resume)
+
+    def _follow_wall(self, side: str, deadline_s: float, resume: bool) -> str:
         p = self.p
         detector = self.detector_class(p.threshold_counts, p.rearm_counts)
         fed_mm = seen_mm = last_mm = start_mm = self._odometer_mm()
@@ -210,6 +255,7 @@ class CorridorDriver:
                 error = (self._heading_deg() - self.wall_deg + 180.0) % 360.0 - 180.0
                 self.wall_deg += weight * error
             last_mm = now_mm
+            self._learn_drift(now_mm)
             if reading >= p.rearm_counts:
                 seen_mm = now_mm
             elif now_mm - seen_mm > p.lost_mm:
@@ -260,12 +306,15 @@ class CorridorDriver:
             self.after_inside_turn = False
             reading, _, _ = self._read(side)
             if reading < p.rearm_counts:  # a door starts right after the inside corner
-                return self._measure(side, kind, deadline_s)
+                sighting = self._measure(side, kind, deadline_s)
+                if sighting is not None:
+                    return sighting
         why, _ = self._straight(side, deadline_s, p.seek_mm, "looking for the wall",
                                 towards_deg=p.seek_angle_deg)
         for _ in range(p.seek_retries):  # the paper's FindWall: turn towards it, go on
             if why != "far":
                 break
+            self._end_stretch()
             self.wall_deg += -p.seek_turn_deg if side == "right" else p.seek_turn_deg
             why, _ = self._straight(side, deadline_s, p.seek_mm, "looking for the wall",
                                     towards_deg=p.seek_angle_deg)
@@ -365,6 +414,7 @@ class CorridorDriver:
 
     def _turn_to(self, heading_deg: float) -> None:
         """Spin on the spot to the odometry heading ``heading_deg`` (the shorter way)."""
+        self._end_stretch()  # the wall beside may change: a new stretch for the drift fit
         turn = (heading_deg - self._heading_deg() + 180.0) % 360.0 - 180.0
         if turn > 0:
             self.robot.turn_left(turn, self.p.speed_units)
