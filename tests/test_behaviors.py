@@ -7,14 +7,23 @@ from dataclasses import replace
 
 import pytest
 
+import bard_lab
 from bard_lab.behaviors import (
     WallFollower,
     WallFollowParams,
+    cross_opening,
+    enter_office,
+    exit_office,
+    find_wall,
+    follow_block,
     follow_wall,
     opposite,
     side_sensors,
+    turn_around,
+    turn_corner,
 )
 from bard_lab.detect import detect_openings
+from bard_lab.sim.world import World
 
 P = WallFollowParams()
 
@@ -196,18 +205,6 @@ def test_follow_wall_argument_checks():
 
 
 # ---- in the simulator (seeded, noise on, short) --------------------------------------------
-import bard_lab  # noqa: E402
-from bard_lab.behaviors import (  # noqa: E402
-    cross_opening,
-    enter_office,
-    exit_office,
-    find_wall,
-    follow_block,
-    turn_around,
-    turn_corner,
-)
-from bard_lab.sim.world import World  # noqa: E402
-
 
 def mirror(walls):
     return [((a[0], -a[1]), (b[0], -b[1])) for a, b in walls]
