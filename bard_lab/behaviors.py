@@ -771,8 +771,9 @@ class PlaceEvent:
 class BlockRun:
     """What :func:`follow_block` did: the ``places`` met in order, every control-step
     ``samples`` (of every wall-following stretch; the moves inside corners are not sampled),
-    ``reason`` it stopped (``"time_limit"``, ``"places"``, ``"lost"``), and ``glitches``: openings
-    shorter than ``door_min_gap_mm`` (a dip of the reading, not a place), which were ignored."""
+    ``reason`` it stopped (``"time_limit"``, ``"places"``, ``"lost"``, ``"stuck"``), and
+    ``glitches``: openings shorter than ``door_min_gap_mm`` (a dip of the reading, not a
+    place), which were ignored."""
 
     places: list[PlaceEvent]
     samples: list[FollowSample]
@@ -846,6 +847,8 @@ def follow_block(
                 reason = "lost"
                 break
             follower = corner.follower
+    except MotionTimeout:
+        reason = "stuck"  # a move at a corner was blocked by a wall
     finally:
         robot.stop()
     return BlockRun(places, samples, reason, glitches)
@@ -887,7 +890,8 @@ def enter_office(
 
     Drives on to the door's centre (``door_centre_mm`` past the detection), turns 90 degrees
     towards the door, and drives in until a front sensor reads ``office_wall_counts`` or
-    ``enter_max_mm`` is reached. Returns an :class:`OfficeVisit` for :func:`exit_office`.
+    ``enter_max_mm`` is reached (``MotionTimeout`` if it is blocked on the way). Returns an
+    :class:`OfficeVisit` for :func:`exit_office`.
 
     Example:
         >>> visit = enter_office(robot, "right")     # doctest: +SKIP
@@ -903,6 +907,8 @@ def enter_office(
     start = robot.wheel_counts()
     reached = False
     speed = p.move_speed_units
+    # three times as long as the drive should take, then give up (blocked by a jamb?)
+    limit_s = robot.time + 3.0 * p.enter_max_mm / khepera.units_to_mm_s(speed) + 2.0
     try:
         robot.set_speed(speed, speed)
         while True:
@@ -913,6 +919,9 @@ def enter_office(
                 break
             if done >= p.enter_max_mm:
                 break
+            if robot.time > limit_s:
+                raise MotionTimeout(
+                    f"entering the office stalled after {done:.0f} mm (blocked by a wall?)")
     finally:
         robot.stop()
     return OfficeVisit(side, _distance(start, robot.wheel_counts()), reached)
