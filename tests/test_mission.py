@@ -399,3 +399,28 @@ def test_demo_command(tmp_path, capsys):
     assert "--mail takes office numbers" in capsys.readouterr().err
     assert demo.run(parser.parse_args(["--mail", "109", "--plot", str(plot)])) == 2
     assert "not on the ring" in capsys.readouterr().err
+
+
+def test_the_driver_measures_the_odometry_drift_of_unequal_wheels():
+    """Seed 0's simulated wheels differ by 3.6 %: its encoder heading turns 3.8 degrees per
+    100 mm the wheels do not. Measured along the walls and corrected, the default bag is
+    delivered; with the correction held at zero (a huge prior), the same robot gets lost."""
+    import math
+    from dataclasses import replace
+
+    from bard_lab.corridor import CorridorDriver, DriveParams
+    from bard_lab.khepera import WHEEL_BASE_MM
+
+    mail = [102, 104, 104, 103]
+    with sim_robot("bard", 0, 101, "cw") as robot:
+        driver = CorridorDriver(robot, robot.world)
+        log = deliver(robot, mail, 101, "cw", driver=driver)
+        true_deg_per_mm = math.degrees(robot.body.gain_right - robot.body.gain_left) / WHEEL_BASE_MM
+    assert log.deliveries == [(104, 2), (103, 1), (102, 1)]
+    assert true_deg_per_mm < -0.03
+    assert abs(driver.drift_deg_per_mm - true_deg_per_mm) < 0.005
+    with sim_robot("bard", 0, 101, "cw") as robot:
+        blind = CorridorDriver(robot, robot.world, replace(DriveParams(), drift_prior_mm=1e12))
+        with pytest.raises(MissionError):
+            deliver(robot, mail, 101, "cw", driver=blind)
+    assert blind.drift_deg_per_mm == pytest.approx(0.0, abs=1e-9)

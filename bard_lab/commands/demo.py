@@ -31,7 +31,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--heading", choices=("cw", "ccw"), default="cw",
                         help="direction the robot starts facing (default %(default)s)")
     parser.add_argument("--world", default="bard", help="world name or file (default %(default)s)")
-    parser.add_argument("--seed", type=int, default=1, help="simulator seed (default %(default)s)")
+    parser.add_argument("--seed", type=int, default=0, help="simulator seed (default %(default)s)")
     parser.add_argument("--plot", default="bard-demo.png", metavar="FILE",
                         help="where to save the picture (default %(default)s)")
     parser.add_argument("--robot", default="sim", metavar="sim|PORT",
