@@ -368,19 +368,34 @@ class ReplayViewer(widgets.VBox):
     ``log`` is a :class:`bard_lab.mission.MissionLog` with a trajectory (simulator runs), or
     anything with ``events``, ``trajectory_mm`` (``(t_s, x_mm, y_mm)`` triples) and ``world``.
 
+    The two have different clocks: an event's ``t_s`` counts from the start of the mission,
+    a trajectory point's from when the robot was connected (``robot.time``), so a robot that
+    slept or drove before ``deliver()`` has trajectory times far ahead of the events'. The
+    viewer puts the mission's start at the first trajectory point (``origin_s``, the first
+    point's time less the first event's ``t_s``); pass ``t0_s`` (the ``robot.time`` at which
+    the mission started) to set it yourself, e.g. for a trajectory of several missions.
+
     Example::
 
         log = bard_lab.deliver(robot, {102: 1, 104: 2}, 101, "cw")
         ReplayViewer(log)
     """
 
-    def __init__(self, log: Any, *, frames: int = 120, width_in: float = 6.5) -> None:
+    def __init__(self, log: Any, *, frames: int = 120, width_in: float = 6.5,
+                 t0_s: float | None = None) -> None:
         trajectory = list(getattr(log, "trajectory_mm", []) or [])
         if not trajectory:
             raise ValueError("this run has no trajectory to replay (only simulator runs "
                              "record one); print the event log instead: print(log)")
+        events = list(getattr(log, "events", []) or [])
         self.mission_log = log
         self.trajectory = trajectory
+        if t0_s is None:
+            t0_s = trajectory[0][0] - (events[0].t_s if events else 0.0)
+        elif isinstance(t0_s, bool) or not isinstance(t0_s, (int, float)):
+            raise TypeError(f"t0_s must be a number of seconds, got {t0_s!r}")
+        #: the trajectory time (robot clock) of the mission's t_s = 0
+        self.origin_s = float(t0_s)
         self.width_in = width_in
         last = len(trajectory) - 1
         step = max(1, last // max(1, frames))
@@ -399,15 +414,30 @@ class ReplayViewer(widgets.VBox):
         self.add_class("bard-replay")
         self.update()
 
+    def mission_t_s(self, sample: int) -> float:
+        """The mission time (the events' clock) of trajectory point ``sample``."""
+        return self.trajectory[sample][0] - self.origin_s
+
+    def shown_events(self) -> list[Any]:
+        """The events in the log beside the plot: those before the next recorded position
+        (so the first sample shows the start and the plan, and the last one every line,
+        "done" included)."""
+        i = self.time.value
+        if i >= len(self.trajectory) - 1:
+            return list(self.mission_log.events)
+        until_s = self.mission_t_s(i + 1)
+        return [e for e in self.mission_log.events if e.t_s < until_s]
+
     def update(self) -> None:
         """Redraw for the slider's sample."""
         from .plots import plot_world
 
         i = self.time.value
-        t_s, x, y = self.trajectory[i][:3]
+        _, x, y = self.trajectory[i][:3]
+        t_s = self.mission_t_s(i)
         xs = [p[1] for p in self.trajectory[: i + 1]]
         ys = [p[2] for p in self.trajectory[: i + 1]]
-        done = [e for e in self.mission_log.events if e.t_s <= t_s]
+        done = self.shown_events()
         delivered = [e for e in done if e.kind == "deliver" and e.xy_mm is not None]
         fig, ax = _figure(self.width_in, self.width_in * 0.85)
         plot_world(self.mission_log.world, xs, ys, markers=[e.xy_mm[:2] for e in delivered],

@@ -82,12 +82,19 @@ def test_bad_input_is_refused(runs, options, error):
 
 
 # ---- live tuner and replay, on the simulator ---------------------------------------------
-def test_live_tuner_drives_place_by_place_with_the_sliders_values():
+def _live(**options):
     import bard_lab
     from bard_lab.widgets import LiveTuner
 
-    with bard_lab.connect("sim", seed=0, start=(101, "cw")) as robot:
-        live = LiveTuner(robot, side="right")
+    robot = bard_lab.connect("sim", seed=0, start=(101, "cw"))
+    return robot, LiveTuner(robot, side="right", **options)
+
+
+def test_live_tuner_drives_place_by_place_with_the_sliders_values():
+    from bard_lab.widgets import LiveTuner
+
+    robot, live = _live()
+    with robot:
         empty = live.image.value
         live.threshold.value = 180
         live.too_close.value = 700
@@ -95,11 +102,14 @@ def test_live_tuner_drives_place_by_place_with_the_sliders_values():
         assert (params.opening_threshold_counts, params.too_close_counts) == (180.0, 700)
         t0 = robot.time
         live.drive(places=2)
-        assert live.stretches == 2 or live.problem  # a failed stretch says why
+        # seed 0 from office 101 going cw: corner A, then the door of 102, one per stretch
+        assert (live.stretches, live.problem, live.last_reason) == (2, "", "places")
+        assert [kind for kind, _ in live.places] == ["corner", "door"]
+        assert live.places[0][1] < live.places[1][1] == pytest.approx(live.odometer_mm, abs=200)
         assert robot.time > t0 and len(live.samples) > 0
-        assert len(live.places) >= 1
         assert robot.wheel_speeds() == (0, 0)  # stopped between stretches
-        assert re.search(r"id='bard-live-places'>\d+<", live.status.value)
+        assert "id='bard-live-stretches'>2<" in live.status.value
+        assert "id='bard-live-places'>2<" in live.status.value
         assert live.image.value != empty
         # the band cannot be turned inside out
         live.too_far.value = 800
@@ -108,6 +118,40 @@ def test_live_tuner_drives_place_by_place_with_the_sliders_values():
             live.drive(places=0)
     with pytest.raises(ValueError):
         LiveTuner(robot, side="up")
+
+
+def _two_stretches(band=None):
+    """Drive one place with the default limits, then (after moving the sliders to ``band``,
+    (too far, too close), if given) one more."""
+    robot, live = _live()
+    with robot:
+        live.drive(1)
+        first = len(live.samples)
+        if band is not None:
+            live.too_far.value, live.too_close.value = band
+        live.drive(1)
+    return live, first
+
+
+def test_moving_the_limits_changes_how_the_next_stretch_is_driven():
+    from statistics import median
+
+    from bard_lab.khepera import RIGHT_SIDE
+
+    kept, n_kept = _two_stretches()
+    moved, n_moved = _two_stretches(band=(300, 500))
+    assert moved.current_params().set_point == 400
+    # the first stretch ran before the sliders moved: the same seeded run, step for step
+    assert n_moved == n_kept and moved.samples[:n_moved] == kept.samples[:n_kept]
+    # the second follows the wall where the new band is: further away, lower readings
+    assert [s.speeds for s in moved.samples[n_moved:]] != [s.speeds for s in kept.samples[n_kept:]]
+
+    def following(live, first):
+        return median(s.proximity[RIGHT_SIDE] for s in live.samples[first:]
+                      if s.state == "following")
+
+    assert following(kept, n_kept) > 800  # the default set-point is 845 counts
+    assert 300 <= following(moved, n_moved) <= 500
 
 
 def test_replay_viewer_scrubs_through_a_run():
@@ -131,3 +175,29 @@ def test_replay_viewer_scrubs_through_a_run():
     assert viewer.image.value != end_png
     with pytest.raises(ValueError, match="no trajectory"):
         ReplayViewer(SimpleNamespace(events=events, trajectory_mm=[], world=None))
+
+
+def test_replay_viewer_aligns_the_clocks_of_a_mission_run_after_a_wait():
+    """Events count from the mission's start, the trajectory from connect(): a robot that
+    waited 30 s before deliver() must still replay its events where they happened."""
+    import bard_lab
+    from bard_lab.widgets import ReplayViewer
+
+    with bard_lab.connect("sim", seed=0, start=(101, "cw")) as robot:
+        robot.sleep(30)
+        log = bard_lab.deliver(robot, {102: 1}, 101, "cw")
+    assert log.trajectory_mm[0][0] >= 30  # robot time, not mission time
+    viewer = ReplayViewer(log, frames=20)
+    assert viewer.origin_s == pytest.approx(30.0, abs=0.1)
+    assert "all mail delivered" in viewer.events.value
+    viewer.time.value = 0
+    assert [e.kind for e in viewer.shown_events()] == ["start", "plan"]
+    assert "message for 102" not in viewer.events.value
+    # half-way between passing corner A and reaching door 102: A is in the log, 102 not yet
+    passed_a, passed_102 = (e.t_s for e in log.of_kind("pass"))
+    halfway = log.trajectory_mm[0][0] + (passed_a + passed_102) / 2
+    viewer.time.value = next(i for i, p in enumerate(log.trajectory_mm) if p[0] >= halfway)
+    assert [e.place for e in viewer.shown_events() if e.kind == "pass"] == ["A"]
+    assert "corner A" in viewer.events.value and "office 102" not in viewer.events.value
+    # an explicit origin wins
+    assert ReplayViewer(log, t0_s=0.0).origin_s == 0.0
