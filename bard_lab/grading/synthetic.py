@@ -3,12 +3,13 @@
 A trace is a sequence of segments: a wall beside the robot (a steady reading with noise), a
 slow drift away from it (the reading falls a little at each step), and openings (a door is
 short, a corner long) where the reading collapses within a step or two, perhaps with a
-reflection bump inside, then comes back. Readings are ints 0..1023, like the Khepera's.
+reflection bump inside, then comes back. Readings are ints 0..``SENSOR_MAX`` (1023, from
+:mod:`bard_lab.khepera`), like the Khepera's.
 
 Example:
     >>> import numpy as np
     >>> trace = synthetic_trace(np.random.default_rng(0), openings=2, noise=5.0)
-    >>> len(trace) > 50 and min(trace) >= 0 and max(trace) <= 1023
+    >>> len(trace) > 50 and min(trace) >= 0 and max(trace) <= SENSOR_MAX
     True
 """
 
@@ -16,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-MAX_READING = 1023
+from ..khepera import SENSOR_MAX
 
 
 def _wall(rng: np.random.Generator, level: float, n: int, noise: float) -> list[float]:
@@ -32,7 +33,7 @@ def synthetic_trace(
     partial: bool = False,
     staircase: bool = False,
 ) -> list[int]:
-    """One trace (ints 0..1023).
+    """One trace (ints 0..SENSOR_MAX).
 
     ``openings``: how many doors/corners; ``noise``: standard deviation (counts) on walls;
     ``drift``: add slow drifts away from the wall; ``bumps``: reflection bumps inside openings;
@@ -70,5 +71,5 @@ def synthetic_trace(
         per_step = float(rng.uniform(1.0, 5.0))
         start = values[-1]
         values += [start - per_step * k + rng.normal(0, noise / 3) for k in range(1, n)]
-    out = np.clip(np.rint(values), 0, MAX_READING).astype(int)
+    out = np.clip(np.rint(values), 0, SENSOR_MAX).astype(int)
     return [int(x) for x in out]

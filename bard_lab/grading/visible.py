@@ -87,9 +87,18 @@ def call_with_limit(fn: Callable[..., Any], case: Case, params: tuple[str, ...],
     return CallResult("ok", value=describe(box.get("value")), mutated=mutated, seconds=seconds)
 
 
+def _mark(verdict: Verdict) -> str:
+    """The word before a test's name: pass, FAIL, or todo for an exercise not written yet."""
+    if verdict.passed:
+        return "pass"
+    return "todo" if verdict.status == "not_done" else "FAIL"
+
+
 @dataclass
 class TestLine:
     """One visible test's outcome."""
+
+    __test__ = False  # not a pytest test class
 
     name: str
     verdict: Verdict
@@ -122,7 +131,7 @@ class CheckReport:
     def text(self) -> str:
         out = [self.summary]
         for t in self.lines:
-            mark = "pass" if t.verdict.passed else "FAIL"
+            mark = _mark(t.verdict)
             out.append(f"  [{mark}] {t.name}")
             if not t.verdict.passed and t.verdict.message:
                 out += ["         " + x for x in t.verdict.message.splitlines()]
@@ -135,12 +144,13 @@ class CheckReport:
         rows = []
         for t in self.lines:
             ok = t.verdict.passed
-            colour = "#1a7f37" if ok else "#cf222e"
+            colour = "#1a7f37" if ok else (
+                "#9a6700" if t.verdict.status == "not_done" else "#cf222e")
             detail = "" if ok else (
                 f"<pre style='white-space:pre-wrap;margin:2px 0 6px 0'>"
                 f"{html.escape(t.verdict.message)}</pre>")
             rows.append(f"<tr><td style='color:{colour};font-weight:bold;vertical-align:top'>"
-                        f"{'pass' if ok else 'FAIL'}</td><td style='text-align:left'>"
+                        f"{_mark(t.verdict)}</td><td style='text-align:left'>"
                         f"{html.escape(t.name)}{detail}</td></tr>")
         return (f"<div class='bard-lab-check'><p><b>{html.escape(self.summary)}</b></p>"
                 f"<table>{''.join(rows)}</table></div>")
@@ -151,7 +161,24 @@ class CheckReport:
 
 def check_report(name: str, fn: Callable[..., Any], time_limit_s: float = TIME_LIMIT_S,
                  randomised: int = 3) -> CheckReport:
-    """Run the visible tests of exercise ``name`` on ``fn`` and return the report."""
+    """Run the visible tests of exercise ``name`` on ``fn`` and return the report.
+
+    ``name`` is one of :data:`bard_lab.grading.EXERCISE_NAMES`; each call of ``fn`` is stopped
+    after ``time_limit_s``; ``randomised`` is the number of random cases per test group (a
+    failing one is shrunk to a small counterexample). Nothing is printed: see :func:`check`.
+
+    Example:
+        >>> def ring_distance(here, dest, ring):
+        ...     if len(set(ring)) != len(ring) or here not in ring or dest not in ring:
+        ...         raise ValueError(f"{here} or {dest} is not once on the ring {ring}")
+        ...     i, j, n = ring.index(here), ring.index(dest), len(ring)
+        ...     return (j - i) % n, (i - j) % n
+        >>> report = check_report("ring_distance", ring_distance)
+        >>> report.summary
+        'ring_distance: 22 visible tests passed; hidden tests run when graded.'
+        >>> report.failed
+        []
+    """
     ex = exercise(name)
     if not callable(fn):
         raise TypeError(f"check({name!r}, ...) needs your function, got {type(fn).__name__}")
@@ -195,6 +222,15 @@ def check(name: str, fn: Callable[..., Any], time_limit_s: float = TIME_LIMIT_S)
 
     In a notebook the result is shown as HTML (with a plain-text form); elsewhere it is
     printed. Use :func:`check_report` to get the result as an object instead.
+
+    Example (an exercise still raising its stub is reported as not done yet):
+        >>> from bard_lab.grading import NotDoneYet
+        >>> def plan_next(here, heading, mail, ring):
+        ...     raise NotDoneYet("plan_next")
+        >>> check("plan_next", plan_next)  # doctest: +ELLIPSIS
+        plan_next: not done yet (it still raises its 'not done yet' stub).
+          [todo] ...
+                 plan_next is not done yet (it raises NotDoneYet)
     """
     report = check_report(name, fn, time_limit_s)
     try:

@@ -23,6 +23,8 @@ Example (what the grading process does; not run by students)::
     python -I -c "$(cat worker.py)" 5 6 '{"uid": 65100, "gid": 65534, "as_mb": 1024}'
 """
 
+from __future__ import annotations  # the hints are never evaluated: any worker Python works
+
 import ctypes
 import json
 import os
@@ -32,6 +34,8 @@ import signal
 import struct
 import sys
 import traceback
+from collections.abc import Callable
+from typing import Any
 
 MAX_ITEMS = 20000  # elements described in one reply at most
 MAX_TEXT = 2000  # characters kept of a string or a message
@@ -67,9 +71,9 @@ ALL_BLOCKED = frozenset().union(*BLOCKS.values())
 _BLOCKED_NOW = [ALL_BLOCKED]
 
 
-def _guarded(original, qualname):
+def _guarded(original: Any, qualname: str) -> Any:
     """``original`` that raises ReferenceSolutionBlocked while ``qualname`` is switched off."""
-    def check():
+    def check() -> None:
         if qualname in _BLOCKED_NOW[0]:
             raise ReferenceSolutionBlocked(
                 f"{qualname} is one of the kit's reference solutions: it is switched off "
@@ -77,7 +81,7 @@ def _guarded(original, qualname):
 
     if isinstance(original, type):
         class Guarded(original):
-            def __init__(self, *args, **kwargs):
+            def __init__(self, *args: Any, **kwargs: Any) -> None:
                 check()
                 super().__init__(*args, **kwargs)
 
@@ -85,7 +89,7 @@ def _guarded(original, qualname):
             setattr(Guarded, attr, getattr(original, attr, None))
         return Guarded
 
-    def guarded(*args, **kwargs):
+    def guarded(*args: Any, **kwargs: Any) -> Any:
         check()
         return original(*args, **kwargs)
 
@@ -95,11 +99,12 @@ def _guarded(original, qualname):
     return guarded
 
 
-_ORIGINALS = {}  # id(original object) -> guarded replacement
-ISOLATION = {"network": False, "pid_namespace": False, "uid": None}  # what lock_down achieved
+_ORIGINALS: dict[int, Any] = {}  # id(original object) -> guarded replacement
+# what lock_down achieved
+ISOLATION: dict[str, Any] = {"network": False, "pid_namespace": False, "uid": None}
 
 
-def _block_module(module, names):
+def _block_module(module: Any, names: tuple[str, ...]) -> None:
     for name in names:
         owner, _, attr = name.rpartition(".")
         target = getattr(module, owner) if owner else module
@@ -108,7 +113,7 @@ def _block_module(module, names):
             _replace(target, attr, value, f"{module.__name__}.{name}")
 
 
-def _replace(target, attr, value, qualname):
+def _replace(target: Any, attr: str, value: Any, qualname: str) -> None:
     repl = _ORIGINALS.get(id(value))
     if repl is None:
         repl = _guarded(value, qualname)
@@ -117,7 +122,7 @@ def _replace(target, attr, value, qualname):
     setattr(target, attr, repl)
 
 
-def _rebind_everywhere():
+def _rebind_everywhere() -> None:
     """Replace references to an original reference object held by any loaded kit module."""
     for name, module in list(sys.modules.items()):
         if not (name == "bard_lab" or name.startswith("bard_lab.")) or module is None:
@@ -128,13 +133,13 @@ def _rebind_everywhere():
                 setattr(module, attr, repl)
 
 
-def install_reference_blocker():
+def install_reference_blocker() -> None:
     """Make every later import of a reference module come back with its solutions blocked."""
     import importlib.abc
     import importlib.machinery
 
     class Blocker(importlib.abc.MetaPathFinder):
-        def find_spec(self, name, path, target=None):
+        def find_spec(self, name: str, path: Any, target: Any = None) -> Any:
             if not (name == "bard_lab" or name.startswith("bard_lab.")):
                 return None
             spec = importlib.machinery.PathFinder.find_spec(name, path)
@@ -142,7 +147,8 @@ def install_reference_blocker():
                 return spec
             original = spec.loader.exec_module
 
-            def exec_module(module, _original=original, _name=name):
+            def exec_module(module: Any, _original: Callable[[Any], None] = original,
+                            _name: str = name) -> None:
                 _original(module)
                 if _name in REFERENCES:
                     _block_module(module, REFERENCES[_name])
@@ -155,7 +161,7 @@ def install_reference_blocker():
 
 
 # ---- sandboxing --------------------------------------------------------------------------
-def _relay(child):
+def _relay(child: int) -> None:
     """The outer half after the PID-namespace fork: wait, then end exactly as the child did."""
     os.closerange(3, 65536)  # the channel is the child's alone (its EOF must reach the grader)
     while True:
@@ -171,7 +177,7 @@ def _relay(child):
     os._exit(os.WEXITSTATUS(status) if os.WIFEXITED(status) else 1)
 
 
-def isolate(config):
+def isolate(config: dict[str, Any]) -> None:
     """As root: no network, and its own PID namespace with its own /proc (best effort).
 
     In the new PID namespace the worker is process 1: it sees no other process (not the
@@ -194,7 +200,7 @@ def isolate(config):
     ISOLATION["pid_namespace"] = own_proc == 0
 
 
-def lock_down(config):
+def lock_down(config: dict[str, Any]) -> None:
     """Apply the limits and drop privileges; raise if the drop did not happen."""
     root = os.geteuid() == 0
     if root:
@@ -228,7 +234,8 @@ def lock_down(config):
 
 
 # ---- the channel --------------------------------------------------------------------------
-def read_frame(fd):
+def read_frame(fd: int) -> bytes | None:
+    """One length-prefixed frame from ``fd``; None at the end of the stream."""
     head = _read_exact(fd, 4)
     if head is None:
         return None
@@ -236,7 +243,7 @@ def read_frame(fd):
     return _read_exact(fd, size)
 
 
-def _read_exact(fd, n):
+def _read_exact(fd: int, n: int) -> bytes | None:
     chunks, got = [], 0
     while got < n:
         chunk = os.read(fd, n - got)
@@ -247,7 +254,8 @@ def _read_exact(fd, n):
     return b"".join(chunks)
 
 
-def write_frame(fd, payload):
+def write_frame(fd: int, payload: bytes) -> None:
+    """Send ``payload`` on ``fd`` as one frame (a 4-byte big-endian length, then the bytes)."""
     data = struct.pack(">I", len(payload)) + payload
     view = memoryview(data)
     while view:
@@ -256,8 +264,13 @@ def write_frame(fd, payload):
 
 
 # ---- describing values (worker -> grader, as JSON) ----------------------------------------
-def describe(value, budget=None):
-    """A JSON-able, typed description of ``value`` (bounded in size and depth)."""
+def describe(value: Any, budget: list[int] | None = None) -> dict[str, Any]:
+    """A JSON-able, typed description of ``value`` (bounded in size and depth).
+
+    Example:
+        >>> describe([1, 2.5])
+        {'t': 'list', 'v': [{'t': 'int', 'v': 1}, {'t': 'float', 'v': '2.5'}]}
+    """
     if budget is None:
         budget = [MAX_ITEMS]
     budget[0] -= 1
@@ -306,7 +319,7 @@ def describe(value, budget=None):
     return {"t": "other", "type": f"{module}.{kind.__qualname__}", "repr": text[:200]}
 
 
-def _describe_numpy(value, budget):
+def _describe_numpy(value: Any, budget: list[int]) -> dict[str, Any]:
     kind = type(value)
     name = kind.__name__
     if name == "ndarray":
@@ -330,8 +343,13 @@ def _describe_numpy(value, budget):
     return {"t": "other", "type": f"numpy.{name}", "repr": repr(value)[:200]}
 
 
-def same(a, b):
-    """Deep equality that also compares numpy arrays and refuses to be fooled by types."""
+def same(a: Any, b: Any) -> bool:
+    """Deep equality that also compares numpy arrays and refuses to be fooled by types.
+
+    Example:
+        >>> same([1, {"a": 2}], [1, {"a": 2}]), same([1], [True]), same(float("nan"), float("nan"))
+        (True, False, True)
+    """
     if type(a) is not type(b):
         return False
     if type(a).__name__ == "ndarray":
@@ -350,7 +368,7 @@ def same(a, b):
         return False
 
 
-def _exception_info(exc):
+def _exception_info(exc: BaseException) -> dict[str, Any]:
     names = [c.__name__ for c in type(exc).__mro__]
     try:
         text = str(exc)
@@ -360,8 +378,9 @@ def _exception_info(exc):
 
 
 # ---- main loop ----------------------------------------------------------------------------
-def serve(rfd, wfd):
-    namespace = {"__name__": "submission", "__builtins__": __builtins__}
+def serve(rfd: int, wfd: int) -> None:
+    """Load the submission sent on ``rfd``, then answer call requests until the pipe closes."""
+    namespace: dict[str, Any] = {"__name__": "submission", "__builtins__": __builtins__}
     frame = read_frame(rfd)
     if frame is None:
         return
@@ -369,7 +388,7 @@ def serve(rfd, wfd):
     try:
         code = compile(source, filename, "exec")
         exec(code, namespace)
-        reply = {"loaded": True, "isolation": ISOLATION}
+        reply: dict[str, Any] = {"loaded": True, "isolation": ISOLATION}
     except BaseException as exc:  # a submission may raise anything, SystemExit included
         lines = traceback.format_exception(type(exc), exc, exc.__traceback__)
         # keep the frames of the submission only, not the worker's own (<string>)
@@ -414,7 +433,8 @@ def serve(rfd, wfd):
         write_frame(wfd, payload)
 
 
-def main(argv):
+def main(argv: list[str]) -> None:
+    """``argv``: [program, read fd, write fd, JSON config]; lock down, then serve."""
     rfd, wfd = int(argv[1]), int(argv[2])
     config = json.loads(argv[3])
     lock_down(config)
