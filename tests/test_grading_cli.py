@@ -127,6 +127,8 @@ def test_bundle_holds_setup_run_autograder_the_seed_and_the_pinned_kit(tmp_path)
                 "kit/VERSION", "kit/bard_lab/grading/worker.py"} <= names
         assert zf.read("bank/bank-seed.txt") == b"4711\n"
         assert zf.read("kit/VERSION").decode().strip() == bard_lab.__version__
+        assert zf.read("PROVENANCE.txt").decode().startswith(
+            f"bard-lab version: {bard_lab.__version__}\ngit commit: ")
         assert (zf.getinfo("run_autograder").external_attr >> 16) & 0o111
         assert not any("__pycache__" in n for n in names)
     assert path.stat().st_mode & 0o077 == 0  # it holds the secret seed
@@ -180,3 +182,68 @@ def test_grading_only_some_exercises(tmp_path):
 
 def test_bundle_needs_a_seed(tmp_path):
     assert main(["bundle", "--bank-seed", " ", str(tmp_path)]) == 2
+
+
+# ---- provenance: which kit went into a bundle ----------------------------------------------
+def _git(repo, *argv):
+    subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@example.org", "-C",
+                    str(repo), *argv], check=True, capture_output=True)
+
+
+@pytest.fixture
+def kit_repo(tmp_path):
+    if shutil.which("git") is None:
+        pytest.skip("git is not installed")
+    repo = tmp_path / "kit"
+    (repo / "bard_lab").mkdir(parents=True)
+    (repo / "bard_lab" / "planner.py").write_text("X = 1\n")
+    (repo / "pyproject.toml").write_text("[project]\nname = 'bard-lab'\n")
+    _git(repo, "init", "-q")
+    _git(repo, "add", "bard_lab/planner.py", "pyproject.toml")
+    _git(repo, "commit", "-q", "-m", "kit")
+    return repo
+
+
+def test_provenance_names_the_commit_and_the_uncommitted_bundled_files(kit_repo):
+    from bard_lab.grading.bundle import provenance
+
+    head = subprocess.run(["git", "-C", str(kit_repo), "rev-parse", "HEAD"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    clean = provenance(kit_repo)
+    assert (clean.commit, clean.changed, clean.dirty) == (head, (), False)
+    assert f"git commit: {head}\ngit tree: clean\n" in clean.text()
+    (kit_repo / "notes.txt").write_text("not bundled\n")  # outside the bundle: still clean
+    assert not provenance(kit_repo).dirty
+    (kit_repo / "bard_lab" / "planner.py").write_text("X = 2\n")
+    (kit_repo / "bard_lab" / "new.py").write_text("Y = 1\n")  # untracked, but bundled
+    dirty = provenance(kit_repo)
+    assert dirty.commit == head and dirty.dirty
+    assert dirty.changed == (" M bard_lab/planner.py", "?? bard_lab/new.py")
+    assert "DIRTY: 2 bundled file(s)" in dirty.text() and "bard_lab/new.py" in dirty.text()
+
+
+def test_provenance_outside_a_checkout_has_the_version_only(tmp_path):
+    import bard_lab
+    from bard_lab.grading.bundle import provenance
+
+    (tmp_path / "bard_lab").mkdir()
+    p = provenance(tmp_path)
+    assert (p.version, p.commit, p.dirty) == (bard_lab.__version__, None, False)
+    assert "git commit: unknown" in p.text() and "git tree" not in p.text()
+
+
+def test_bundling_a_dirty_kit_warns_on_stderr_and_records_it(tmp_path, monkeypatch, capsys):
+    from bard_lab.grading import bundle
+
+    dirty = bundle.Provenance("9.9.9", "abcdef0123456789", (" M bard_lab/planner.py",))
+    monkeypatch.setattr(bundle, "provenance", lambda repo=None: dirty)
+    path = _bundle(tmp_path)  # still built: a warning, not a refusal
+    err = capsys.readouterr().err
+    assert "warning: the kit has uncommitted edits" in err and "abcdef012345" in err
+    assert "bard_lab/planner.py" in err
+    with zipfile.ZipFile(path) as zf:
+        assert zf.read("PROVENANCE.txt").decode() == dirty.text()
+    monkeypatch.setattr(bundle, "provenance",
+                        lambda repo=None: bundle.Provenance("9.9.9", "abcdef0123456789"))
+    _bundle(tmp_path / "clean")
+    assert capsys.readouterr().err == ""

@@ -6,6 +6,12 @@ Layout of the zip (Gradescope unpacks it into ``/autograder/source``)::
     run_autograder    grades /autograder/submission into /autograder/results/results.json
     bank/bank-seed.txt the course's secret seed (made readable by root only on the machine)
     kit/              this exact version of the kit (pyproject.toml, bard_lab/), pinned
+    PROVENANCE.txt    which kit went in: its version, the git commit it was built from (when
+                      built from a git checkout) and whether files differed from that commit
+
+The kit is copied from the files on disk, uncommitted edits included: when the checkout has
+edits to the bundled files, PROVENANCE.txt lists them and :func:`build_bundle` warns on stderr
+(it still builds the bundle).
 
 ``run_autograder`` honours ``BARD_LAB_AUTOGRADER_ROOT`` (default ``/autograder``) and
 ``BARD_LAB_GRADER_PYTHON`` (default ``/opt/bard-lab-worker/bin/python``), so the bundle can be
@@ -18,7 +24,11 @@ Example:
 from __future__ import annotations
 
 import importlib.metadata
+import shutil
+import subprocess
+import sys
 import zipfile
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import bard_lab
@@ -39,6 +49,7 @@ chmod -R a+rX,go-w /opt/bard-lab-worker
 chmod 700 /autograder/source/bank
 chmod 600 /autograder/source/bank/bank-seed.txt
 /opt/bard-lab-worker/bin/python -c "import bard_lab; print('bard-lab', bard_lab.__version__)"
+cat /autograder/source/PROVENANCE.txt
 """
 
 RUN_AUTOGRADER = """#!/usr/bin/env bash
@@ -63,6 +74,80 @@ JSON
 fi
 exit 0
 """
+
+
+#: The files of a checkout that go into the bundle (what makes a tree "dirty" for it).
+BUNDLED_PATHS = ("bard_lab", "pyproject.toml", "README.md")
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """Where a bundled kit came from: ``version``, the git ``commit`` (None when the kit is
+    not a git checkout, or git is missing) and the bundled files that differ from it
+    (``changed``: ``git status --porcelain`` lines, untracked files included)."""
+
+    version: str
+    commit: str | None = None
+    changed: tuple[str, ...] = field(default_factory=tuple)
+    note: str = ""
+
+    @property
+    def dirty(self) -> bool:
+        return bool(self.changed)
+
+    def text(self) -> str:
+        """The PROVENANCE.txt file.
+
+        Example:
+            >>> print(Provenance("0.1.0", "0123abcd", (" M bard_lab/planner.py",)).text())
+            bard-lab version: 0.1.0
+            git commit: 0123abcd
+            git tree: DIRTY: 1 bundled file(s) differ from that commit:
+               M bard_lab/planner.py
+            <BLANKLINE>
+        """
+        lines = [f"bard-lab version: {self.version}",
+                 f"git commit: {self.commit or 'unknown'}" + (f" ({self.note})" if self.note
+                                                              else "")]
+        if self.commit is not None:
+            if self.changed:
+                lines.append(f"git tree: DIRTY: {len(self.changed)} bundled file(s) differ "
+                             "from that commit:")
+                lines += [f"  {line}" for line in self.changed]
+            else:
+                lines.append("git tree: clean")
+        return "\n".join(lines) + "\n"
+
+
+def provenance(repo: str | Path | None = None) -> Provenance:
+    """The provenance of the kit in ``repo`` (default: the folder holding the installed
+    ``bard_lab`` package), asked of git; without git or outside a checkout, the version only.
+    """
+    repo = Path(repo) if repo is not None else Path(bard_lab.__file__).resolve().parent.parent
+    version = bard_lab.__version__
+    git = shutil.which("git")
+    if git is None:
+        return Provenance(version, note="git is not installed")
+
+    def ask(*argv: str) -> str | None:
+        try:
+            # no optional locks: never take the index lock of a tree others are working in
+            done = subprocess.run([git, "--no-optional-locks", "-C", str(repo), *argv],
+                                  capture_output=True, text=True, timeout=30)
+        except (OSError, subprocess.TimeoutExpired):
+            return None
+        return done.stdout if done.returncode == 0 else None
+
+    top = ask("rev-parse", "--show-toplevel")
+    if top is None or Path(top.strip()).resolve() != repo.resolve():
+        return Provenance(version, note="the kit is not a git checkout")
+    commit = ask("rev-parse", "HEAD")
+    if commit is None:
+        return Provenance(version, note="the checkout has no commit yet")
+    status = ask("status", "--porcelain", "--untracked-files=all", "--", *BUNDLED_PATHS)
+    if status is None:
+        return Provenance(version, commit.strip(), note="git status failed")
+    return Provenance(version, commit.strip(), tuple(x for x in status.splitlines() if x))
 
 
 def _kit_files() -> list[tuple[str, bytes]]:
@@ -107,7 +192,9 @@ def build_bundle(
 ) -> Path:
     """Write ``out_dir/bard-lab-autograder.zip`` for ``seed``; return its path.
 
-    ``exercises``: grade only these (default: every exercise).
+    ``exercises``: grade only these (default: every exercise). The kit goes in as it is on
+    disk; ``PROVENANCE.txt`` records its version and git commit, and a warning on stderr
+    lists the bundled files with uncommitted edits.
     """
     from . import EXERCISE_NAMES
 
@@ -121,11 +208,19 @@ def build_bundle(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / ZIP_NAME
+    origin = provenance()
+    if origin.dirty:
+        shown = "\n".join(f"  {line}" for line in origin.changed[:10])
+        more = f"\n  ... and {len(origin.changed) - 10} more" if len(origin.changed) > 10 else ""
+        print(f"bard-lab bundle: warning: the kit has uncommitted edits (they go into the "
+              f"bundle; PROVENANCE.txt lists them) since commit {origin.commit[:12]}:\n"
+              f"{shown}{more}", file=sys.stderr)
     with zipfile.ZipFile(path, "w") as zf:
         _add(zf, "setup.sh", SETUP_SH.encode(), 0o755)
         script = RUN_AUTOGRADER.replace(" EXERCISE_OPTIONS", f" {options}" if options else "")
         _add(zf, "run_autograder", script.encode(), 0o755)
         _add(zf, "bank/bank-seed.txt", f"{text}\n".encode(), 0o600)
+        _add(zf, "PROVENANCE.txt", origin.text().encode(), 0o644)
         for name, data in _kit_files():
             _add(zf, f"kit/{name}", data, 0o644)
     path.chmod(0o600)
