@@ -111,6 +111,10 @@ class WallFollowParams:
       ``confirm_counts`` within ``confirm_steps`` steps of the detection; if it does not,
       the follower counts a false opening (``false_openings``) and goes back to following
       (the detector itself keeps its exact definition).
+    - ``slide_counts``: while following, a side reading below this, after the reading was at
+      least the re-arm level, is an opening too (the wall ended while the robot was heading
+      away, so the reading slid down in steps each below the threshold); None: off. The
+      detector itself keeps its exact definition (``slid`` tells the two apart).
     - ``seek_turn_units``: while seeking the wall (a new follower), bend towards the wall side
       by this many units on one wheel (0: straight on).
     - ``hold_steps``: across an opening, steer the mean turn of the last this many steps of
@@ -173,6 +177,7 @@ class WallFollowParams:
     wall_back_counts: int = 60
     confirm_counts: int = 150
     confirm_steps: int = 2
+    slide_counts: int | None = 100
     opening_threshold_counts: float = 275.0
     rearm_counts: float | None = None
     wall_ahead_counts: int = 500
@@ -305,7 +310,8 @@ class WallFollower:
     - ``state``: ``"seeking"`` (no wall in view yet: go on until the side reading reaches
       ``wall_back_counts``), ``"following"``, or ``"opening"`` (an opening was detected: hold
       the course until the reading rises back to ``wall_back_counts``);
-    - ``opening``: True on the step an opening starts (the detector fired);
+    - ``opening``: True on the step an opening starts (the detector fired, or the reading
+      slid below ``slide_counts``; ``slid`` is True for the latter);
     - ``wall_back``: True on the step the side wall came back into view (or was found);
     - ``wall_ahead``: a front sensor reads at least ``wall_ahead_counts``;
     - ``action``: ``"straight"``, ``"away"`` or ``"towards"``;
@@ -345,6 +351,8 @@ class WallFollower:
         self._settle = 0
         self._opened_at = 0
         self._confirmed = True
+        self._seen_high = False
+        self.slid = False
         self.false_openings = 0
         self._recover = 0
         self._last_side: float | None = None
@@ -357,8 +365,17 @@ class WallFollower:
         side = values[self.sensor]
         self.steps += 1
         self.opening = self.detector.update(side)
+        self.slid = False
+        if self.state == "following" and side >= p.rearm:
+            self._seen_high = True
+        if (not self.opening and self.state == "following" and self._seen_high
+                and p.slide_counts is not None and side < p.slide_counts):
+            # the wall ended but the reading slid down in steps too small for the detector
+            # (the robot was already heading away): an opening all the same
+            self.opening = self.slid = True
         self.wall_back = False
         if self.opening:
+            self._seen_high = False
             self.state = "opening"
             self._opened_at = self.steps
             self._confirmed = False

@@ -135,6 +135,28 @@ def test_a_drop_that_does_not_go_low_is_not_an_opening_for_the_follower():
     assert f.detector.detections == [2]        # the detector keeps its exact definition
 
 
+def test_a_slide_below_slide_counts_is_an_opening_too():
+    """The wall ends while the robot heads away: the reading slides down in steps below the
+    detector's threshold; once below slide_counts the follower calls it an opening anyway."""
+    f = WallFollower("right")
+    seq = [850, 840, 700, 560, 420, 300, 180, 90, 20]
+    events = []
+    for v in seq:
+        f.step(readings("right", v))
+        events.append((f.opening, f.slid, f.state))
+    assert events[7] == (True, True, "opening")
+    assert not any(e[0] for e in events[:7]) and not events[8][0]
+    assert f.detector.detections == [] == detect_openings(seq, P.opening_threshold_counts)
+    # a wall that was never seen high (a far wall just picked up) does not slide
+    g = WallFollower("right")
+    for v in [80, 120, 90, 60, 40]:
+        g.step(readings("right", v))
+        assert not g.opening
+    # and the rule can be switched off
+    h = WallFollower("right", replace(P, slide_counts=None))
+    assert not any(h.step(readings("right", v)) and h.opening for v in seq)
+
+
 def test_new_follower_seeks_before_following():
     f = WallFollower("left")
     c = P.cruise_speed_units
