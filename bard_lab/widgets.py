@@ -258,12 +258,13 @@ class LiveTuner(widgets.VBox):
         self._redraw()
 
     def _limits_changed(self, change: Any) -> None:
-        # keep the band the right way round: too far must stay below too close
+        # keep the band the right way round (too far below too close): the slider just moved
+        # keeps its value and pushes the other one along (the ranges leave room for that)
         if self.too_far.value >= self.too_close.value:
             if change["owner"] is self.too_far:
-                self.too_far.value = self.too_close.value - 10
-            else:
                 self.too_close.value = self.too_far.value + 10
+            else:
+                self.too_far.value = self.too_close.value - 10
 
     def current_params(self) -> Any:
         """The WallFollowParams the next stretch will use (the sliders' values)."""

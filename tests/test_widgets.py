@@ -111,9 +111,16 @@ def test_live_tuner_drives_place_by_place_with_the_sliders_values():
         assert "id='bard-live-stretches'>2<" in live.status.value
         assert "id='bard-live-places'>2<" in live.status.value
         assert live.image.value != empty
-        # the band cannot be turned inside out
+        # the band cannot be turned inside out: the slider moved keeps its value and pushes
+        # the other one along
         live.too_far.value = 800
-        assert live.too_far.value < live.too_close.value
+        assert (live.too_far.value, live.too_close.value) == (800, 810)
+        live.too_close.value = 400
+        assert (live.too_far.value, live.too_close.value) == (390, 400)
+        live.too_far.value, live.too_close.value = 900, 1000
+        assert (live.too_far.value, live.too_close.value) == (900, 1000)
+        live.too_close.value = 100
+        assert (live.too_far.value, live.too_close.value) == (90, 100)
         with pytest.raises(ValueError):
             live.drive(places=0)
     with pytest.raises(ValueError):
