@@ -164,7 +164,7 @@ class WallFollowParams:
     integral_max_units: float = 0.8
     drift_steps: int = 3
     settle_steps: int = 3
-    diag_too_close_counts: int = 300
+    diag_too_close_counts: int = 200
     nose_turn_units: float = 2.0
     saturated_counts: int = 1000
     saturated_turn_units: float = 1.0
