@@ -129,6 +129,16 @@ def strip_solutions(source: str, where: str = "cell") -> tuple[str, list[str]]:
 
     Returns the new source and the names of the stubbed functions, in order. ``where`` names
     the cell in error messages. Raises :class:`MarkerError` for misplaced markers.
+
+    Example:
+        >>> lines = ["def f(x):", "    ### BEGIN SOLUTION", "    return 2 * x",
+        ...          "    ### END SOLUTION"]
+        >>> strip_solutions("\\n".join(lines))
+        ('def f(x):\\n    raise NotDoneYet("f")', ['f'])
+        >>> strip_solutions("x = 1\\n### BEGIN SOLUTION\\n### END SOLUTION", where="cell 3")
+        ... # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        bard_lab.assign.MarkerError: cell 3, line 2: ### BEGIN SOLUTION must be inside a ...
     """
     if not isinstance(source, str):
         raise TypeError(f"source must be a str, got {type(source).__name__}")
@@ -255,7 +265,12 @@ def make_student_notebook(nb: Any, name: str = "notebook") -> tuple[Any, list[Ex
 
 
 def find_instructor_notebooks(source_dir: str | Path | None = None) -> list[Path]:
-    """The instructor notebooks, in order (default: the ``notebooks/`` folder of the kit)."""
+    """The instructor notebooks, in order (default: the ``notebooks/`` folder of the kit).
+
+    Example:
+        >>> [p.name for p in find_instructor_notebooks()][:2]
+        ['01_krobot.ipynb', '02_logging.ipynb']
+    """
     folder = Path(source_dir) if source_dir is not None else default_notebook_dir()
     if not folder.is_dir():
         raise FileNotFoundError(f"notebook folder {folder} does not exist")

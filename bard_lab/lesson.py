@@ -47,7 +47,15 @@ def quick() -> bool:
 
 
 def sim_seconds(full_s: float, quick_s: float) -> float:
-    """``quick_s`` in quick mode, else ``full_s`` (seconds of simulated time)."""
+    """``quick_s`` in quick mode, else ``full_s`` (seconds of simulated time).
+
+    Example:
+        >>> sim_seconds(60, 5) == (5 if quick() else 60)
+        True
+        >>> sim_seconds(0, 5)
+        Traceback (most recent call last):
+        ValueError: run lengths must be positive, got 0 and 5
+    """
     if full_s <= 0 or quick_s <= 0:
         raise ValueError(f"run lengths must be positive, got {full_s!r} and {quick_s!r}")
     return quick_s if quick() else full_s
@@ -197,7 +205,13 @@ def open_robot(target: str = "sim", **options: Any) -> Any:
 
 
 def close_virtual_robots() -> int:
-    """End every virtual Khepera :func:`open_robot` started; return how many."""
+    """End every virtual Khepera :func:`open_robot` started; return how many.
+
+    Example:
+        >>> robot = open_robot("virtual", seed=0); robot.close()   # doctest: +SKIP
+        >>> close_virtual_robots()                                  # doctest: +SKIP
+        1
+    """
     count = 0
     while _VIRTUAL:
         _VIRTUAL.pop().close()

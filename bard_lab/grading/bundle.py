@@ -122,6 +122,13 @@ class Provenance:
 def provenance(repo: str | Path | None = None) -> Provenance:
     """The provenance of the kit in ``repo`` (default: the folder holding the installed
     ``bard_lab`` package), asked of git; without git or outside a checkout, the version only.
+
+    Example:
+        >>> import tempfile
+        >>> with tempfile.TemporaryDirectory() as folder:   # not a git checkout
+        ...     p = provenance(folder)
+        >>> p.commit is None and p.version == bard_lab.__version__ and not p.dirty
+        True
     """
     repo = Path(repo) if repo is not None else Path(bard_lab.__file__).resolve().parent.parent
     version = bard_lab.__version__
@@ -195,6 +202,14 @@ def build_bundle(
     ``exercises``: grade only these (default: every exercise). The kit goes in as it is on
     disk; ``PROVENANCE.txt`` records its version and git commit, and a warning on stderr
     lists the bundled files with uncommitted edits.
+
+    Example:
+        >>> import tempfile, zipfile
+        >>> with tempfile.TemporaryDirectory() as out:
+        ...     path = build_bundle(out, 4711, ("ring_distance",))
+        ...     names = zipfile.ZipFile(path).namelist()
+        >>> path.name, "run_autograder" in names, "PROVENANCE.txt" in names
+        ('bard-lab-autograder.zip', True, True)
     """
     from . import EXERCISE_NAMES
 

@@ -459,7 +459,18 @@ def _bank(name: str, seed: int | str, size: int) -> tuple[Case, ...]:
 
 
 def hidden_bank(name: str, seed: int | str = DEFAULT_SEED, size: int = BANK_SIZE) -> list[Case]:
-    """The hidden bank of exercise ``name`` for ``seed`` (about ``size`` cases)."""
+    """The hidden bank of exercise ``name`` for ``seed`` (about ``size`` cases).
+
+    The same seed always gives the same bank; the course's secret seed gives one the
+    students have never seen.
+
+    Example:
+        >>> bank = hidden_bank("ring_distance", seed=4711, size=10)
+        >>> len(bank), bank == hidden_bank("ring_distance", seed=4711, size=10)
+        (10, True)
+        >>> bank[0].args == hidden_bank("ring_distance", seed=4712, size=10)[0].args
+        False
+    """
     return list(_bank(name, seed, size))
 
 
@@ -528,5 +539,11 @@ def named_cases(name: str) -> list[Case]:
 
 
 def visible_cases(name: str, per_group: int = 3) -> list[Case]:
-    """The visible cases: the named ones, then randomised ones from the visible seed."""
+    """The visible cases: the named ones, then randomised ones from the visible seed.
+
+    Example:
+        >>> case = visible_cases("ring_distance")[0]
+        >>> case.name, case.args, case.expected
+        ('an office to itself', (103, 103, [101, 102, 103, 104]), (0, 0))
+    """
     return named_cases(name) + generate_cases(name, VISIBLE_SEED, per_group)

@@ -193,7 +193,19 @@ def grade_submission(
     shrink_budget: int = 40,
     visibility: str = "visible",
 ) -> Report:
-    """Grade the submission at ``path``; never raises for anything the submission does."""
+    """Grade the submission at ``path``; never raises for anything the submission does.
+
+    ``path`` is a ``.py`` file, a notebook or a folder of them; ``seed`` picks the hidden bank
+    (keep the course's private); ``exercises`` grades only those. The Gradescope results
+    object is ``report.results``.
+
+    Example (skipped here: as root it needs the worker interpreter that the grading tests
+    build, see :func:`bard_lab.grading.sandbox.worker_python`)::
+
+        >>> report = grade_submission("mine.py", exercises=("ring_distance",))  # doctest: +SKIP
+        >>> report.results["score"], report.results["tests"][0]["name"]         # doctest: +SKIP
+        (20.0, 'ring_distance: same office: (0, 0)')
+    """
     start = time.monotonic()
     path = Path(path)
     limits = limits or Limits()
