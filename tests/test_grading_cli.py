@@ -230,6 +230,9 @@ def test_provenance_outside_a_checkout_has_the_version_only(tmp_path):
     p = provenance(tmp_path)
     assert (p.version, p.commit, p.dirty) == (bard_lab.__version__, None, False)
     assert "git commit: unknown" in p.text() and "git tree" not in p.text()
+    (tmp_path / ".git").write_text("gitdir: /nowhere\n")  # a checkout git cannot read
+    broken = provenance(tmp_path)
+    assert broken.commit is None and "git could not read the checkout" in broken.note
 
 
 def test_bundling_a_dirty_kit_warns_on_stderr_and_records_it(tmp_path, monkeypatch, capsys):

@@ -136,16 +136,24 @@ def provenance(repo: str | Path | None = None) -> Provenance:
     if git is None:
         return Provenance(version, note="git is not installed")
 
+    errors: list[str] = []
+
     def ask(*argv: str) -> str | None:
         try:
             # no optional locks: never take the index lock of a tree others are working in
             done = subprocess.run([git, "--no-optional-locks", "-C", str(repo), *argv],
                                   capture_output=True, text=True, timeout=30)
-        except (OSError, subprocess.TimeoutExpired):
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            errors.append(str(exc))
             return None
-        return done.stdout if done.returncode == 0 else None
+        if done.returncode != 0:
+            errors.append((done.stderr.strip().splitlines() or ["git failed"])[0])
+            return None
+        return done.stdout
 
     top = ask("rev-parse", "--show-toplevel")
+    if top is None and (repo / ".git").exists():  # e.g. "dubious ownership": say why
+        return Provenance(version, note=f"git could not read the checkout: {errors[-1]}")
     if top is None or Path(top.strip()).resolve() != repo.resolve():
         return Provenance(version, note="the kit is not a git checkout")
     commit = ask("rev-parse", "HEAD")
