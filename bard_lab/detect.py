@@ -212,7 +212,9 @@ def opening_starts(
     ``"wall"``, ``"door:101"``, ``"corner:A"`` or ``"none"``. An opening starts where a run
     of ``door:``/``corner:`` labels begins. A run that repeats the previous place's label after a
     break of at most ``merge_samples`` samples is the same opening (a flicker at its edge), not
-    a new one. ``"none"`` (nothing in range: the robot drifted off) is not an opening.
+    a new one; ``"none"`` samples do not count in the break (the robot still beside the corner
+    it has just turned, out of range of everything, has not met a new place). ``"none"`` is
+    not an opening itself.
     With ``skip_initial``, an opening already beside the robot at the first sample (the door
     a recording starts at) is left out: it did not start within the recording.
 
@@ -223,23 +225,27 @@ def opening_starts(
         [1]
         >>> opening_starts(["door:101", "wall", "corner:A"], skip_initial=True)
         [2]
+        >>> opening_starts(["wall", "corner:A", "none", "none", "none", "none", "corner:A"])
+        [1]
     """
     if isinstance(merge_samples, bool) or not isinstance(merge_samples, int) or merge_samples < 0:
         raise ValueError(f"merge_samples must be an int >= 0, got {merge_samples!r}")
     starts: list[int] = []
     last_label: str | None = None
-    last_end = -(10**9)
+    gap = 10**9  # samples since the last place label, not counting "none"
     prev: str | None = None
     for i, label in enumerate(labels):
         if not isinstance(label, str):
             raise TypeError(f"labels[{i}] must be a string, got {label!r}")
         is_place = label.startswith(("door:", "corner:"))
         if is_place and label != prev:
-            if not (label == last_label and i - last_end - 1 <= merge_samples):
+            if not (label == last_label and gap <= merge_samples):
                 starts.append(i)
             last_label = label
         if is_place:
-            last_end = i
+            gap = 0
+        elif label != "none":
+            gap += 1
         prev = label
     if skip_initial and starts and starts[0] == 0:
         starts = starts[1:]

@@ -177,6 +177,11 @@ def test_opening_starts_from_truth_labels():
     assert opening_starts(["wall", "door:101"], skip_initial=True) == [1]
     # two different places back to back are two openings
     assert opening_starts(["door:101", "corner:A"]) == [0, 1]
+    # still beside the corner just turned, after samples out of range of everything: the
+    # same corner ("none" is not a break); a wall in between makes it a new pass
+    turned = ["wall", "corner:A", "corner:A"] + ["none"] * 6 + ["corner:A", "wall"]
+    assert opening_starts(turned) == [1]
+    assert opening_starts(["corner:A"] + ["wall"] * 4 + ["corner:A"]) == [0, 5]
     with pytest.raises(ValueError):
         opening_starts(["wall"], merge_samples=-1)
 
