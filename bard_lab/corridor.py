@@ -21,9 +21,10 @@ Finding places. The paper's idea (McClarigan & Harlan, BARD (2000)): a door or a
 the side reading fall faster than drift does. The streaming
 :class:`bard_lab.detect.OpeningDetector` is fed one side reading every ``sample_mm`` of travel,
 so the drop it sees does not depend on the speed or the control rate; a reading that has slid
-below ``low_counts`` without a big drop counts as well. An opening is confirmed when the side
-reading is low within ``noise_gap_mm`` (otherwise it was noise, and following goes on), then
-crossed on a held course until the wall is back: a door if that happens within a door's length,
+below ``slide_counts`` without a big drop counts as well (set lower than ``low_counts``: a robot
+drifting a little away from the wall is not yet at an opening). An opening is confirmed when
+the side reading is low within ``noise_gap_mm`` (otherwise it was noise, and following goes on),
+then crossed on a held course until the wall is back: a door if that happens within a door's length,
 a corner if not, or if the corridor's far wall comes up ahead. The map says what comes next, and
 the driver uses it where the sensors cannot tell: an inside corner is a wall ahead, or (when a
 door follows it at once and the wall ahead is too short to see) the end of the side wall; a wall
@@ -69,6 +70,7 @@ class DriveParams:
     settle_mm: float = 15.0          # follow this far before looking for openings
     threshold_counts: float = 150.0
     rearm_counts: float = 200.0      # the side wall is back at this reading
+    slide_counts: int = 60           # following: a reading slid below this is an opening too
     low_counts: int = 100            # an opening is confirmed when the side reading is below
     noise_gap_mm: float = 25.0       # an opening not confirmed within this is noise
     door_min_mm: float = 45.0        # a door's opening is at least this long ...
@@ -239,7 +241,7 @@ class CorridorDriver:
                 self.robot.stop()
                 return "ahead"
             settled = resume or now_mm - start_mm >= p.settle_mm  # past a door's jamb
-            if reading < p.low_counts and (resume or (settled and not first)):
+            if reading < p.slide_counts and (resume or (settled and not first)):
                 return "opening"  # a slow fall the detector missed, or still in an opening
             if not settled:
                 pass
