@@ -70,7 +70,7 @@ class WallFollowParams:
     Control step (:func:`follow_wall`):
 
     - ``period_s``: shortest control step (robot time; the loop sleeps to fill it). With the
-      default 10 units (80 mm/s) a step is about 12 mm of travel, which makes a door's edge a
+      default 10 units (80 mm/s) a step is about 10 mm of travel, which makes a door's edge a
       drop of several hundred counts from one step to the next.
     - ``reads_per_step``: proximity reads (N commands) averaged per step, to halve the noise.
     - ``cruise_speed_units``: forward speed of both wheels when going straight.
@@ -181,7 +181,7 @@ class WallFollowParams:
     opening_threshold_counts: float = 275.0
     rearm_counts: float | None = None
     wall_ahead_counts: int = 500
-    period_s: float = 0.15
+    period_s: float = 0.12
     reads_per_step: int = 2
     # corners, doors, offices
     move_speed_units: int = 5
