@@ -209,16 +209,19 @@ class WallFollowParams:
             if isinstance(value, bool) or not isinstance(value, int):
                 raise TypeError(f"{name} must be an int (Khepera speed units), got {value!r}")
         if not 0 < self.cruise_speed_units <= khepera.MAX_SPEED_UNITS:
-            raise ValueError(f"cruise_speed_units must be 1..127, got {self.cruise_speed_units}")
+            raise ValueError(f"cruise_speed_units must be 1..{khepera.MAX_SPEED_UNITS}, "
+                             f"got {self.cruise_speed_units}")
         if not 0 <= self.turn_delta_units <= self.cruise_speed_units:
             raise ValueError(
                 f"turn_delta_units must be 0..cruise_speed_units ({self.cruise_speed_units}), "
                 f"got {self.turn_delta_units}"
             )
         if self.cruise_speed_units + self.turn_delta_units > khepera.MAX_SPEED_UNITS:
-            raise ValueError("cruise_speed_units + turn_delta_units exceeds 127")
+            raise ValueError("cruise_speed_units + turn_delta_units exceeds "
+                             f"{khepera.MAX_SPEED_UNITS}")
         if not 0 < self.move_speed_units <= khepera.MAX_SPEED_UNITS:
-            raise ValueError(f"move_speed_units must be 1..127, got {self.move_speed_units}")
+            raise ValueError(f"move_speed_units must be 1..{khepera.MAX_SPEED_UNITS}, "
+                             f"got {self.move_speed_units}")
         if self.too_far_counts >= self.too_close_counts:
             raise ValueError(
                 f"too_far_counts ({self.too_far_counts}) must be below too_close_counts "
@@ -266,7 +269,18 @@ def opposite(side: str) -> str:
 
 def side_sensors(side: str) -> tuple[int, int]:
     """(90 degree, 45 degree) sensor indices on ``side``: right (5, 4), left (0, 1)."""
-    return (khepera.RIGHT_SIDE, 4) if _side(side) == "right" else (khepera.LEFT_SIDE, 1)
+    if _side(side) == "right":
+        return khepera.RIGHT_SIDE, khepera.RIGHT_DIAGONAL
+    return khepera.LEFT_SIDE, khepera.LEFT_DIAGONAL
+
+
+#: The six front and side sensors (left 90 ... right 90), as a slice of the readings.
+_SIX = slice(khepera.LEFT_SIDE, khepera.RIGHT_SIDE + 1)
+
+
+def _front(readings: Sequence[float]) -> float:
+    """The larger of the two front sensors' readings (a wall ahead)."""
+    return max(readings[khepera.FRONT_LEFT], readings[khepera.FRONT_RIGHT])
 
 
 def _check_readings(readings: Sequence[object]) -> list[int]:
@@ -398,7 +412,7 @@ class WallFollower:
             # that is not the robot closing in, so the drift term waits
             self._settle = p.settle_steps
             self._recover = p.recover_steps
-        self.wall_ahead = max(values[2], values[3]) >= p.wall_ahead_counts
+        self.wall_ahead = _front(values) >= p.wall_ahead_counts
         diag = values[self.diag_sensor]
         if self.state == "following":
             turn = self._follow(side, diag)
@@ -689,7 +703,7 @@ def cross_opening(
         nonlocal seen_ahead
         if on_step is not None:
             on_step(sample)
-        seen_ahead = max(sample.proximity[2], sample.proximity[3]) >= p.corner_ahead_counts
+        seen_ahead = _front(sample.proximity) >= p.corner_ahead_counts
         return seen_ahead
 
     r = follow_wall(robot, side, until={"wall_back"}, max_mm=p.door_max_gap_mm,
@@ -761,7 +775,7 @@ def turn_corner(
         _spin(robot, side, p.corner_turn_deg + heading_error_deg, p.move_speed_units)
     else:
         prox = robot.proximity()
-        if max(prox[2], prox[3]) < p.inside_stop_counts:
+        if _front(prox) < p.inside_stop_counts:
             follow_wall(robot, side, until={"wall_ahead"}, max_mm=p.reacquire_max_mm,
                         max_s=30.0, params=replace(p, wall_ahead_counts=p.inside_stop_counts),
                         on_step=on_step)
@@ -931,7 +945,7 @@ def enter_office(
         while True:
             done = _distance(start, robot.wheel_counts())
             prox = robot.proximity()
-            if max(prox[2], prox[3]) >= p.office_wall_counts:
+            if _front(prox) >= p.office_wall_counts:
                 reached = True
                 break
             if done >= p.enter_max_mm:
@@ -1008,7 +1022,7 @@ def find_wall(
     p = params if params is not None else WallFollowParams()
 
     def in_view(prox: Sequence[int]) -> bool:
-        return max(prox[:6]) >= p.wall_seen_counts
+        return max(prox[_SIX]) >= p.wall_seen_counts
 
     prox = tuple(robot.proximity())
     steps = 0
@@ -1025,8 +1039,8 @@ def find_wall(
     if align:
         sensor, _diag = side_sensors(side)
         for _ in range(round(360 / p.align_step_deg)):
-            if (max(prox[2], prox[3]) < p.wall_ahead_counts
-                    and prox[sensor] == max(prox[:6]) and prox[sensor] >= p.wall_seen_counts):
+            if (_front(prox) < p.wall_ahead_counts
+                    and prox[sensor] == max(prox[_SIX]) and prox[sensor] >= p.wall_seen_counts):
                 break
             _spin(robot, opposite(side), p.align_step_deg, p.move_speed_units)
             prox = tuple(robot.proximity())

@@ -26,7 +26,7 @@ import os
 import time
 
 import bard_lab
-from bard_lab.behaviors import WallFollowParams, follow_block
+from bard_lab.behaviors import WallFollowParams, follow_block, side_sensors
 from bard_lab.detect import (
     LabelledRun,
     best_threshold,
@@ -62,7 +62,7 @@ def record(world: str, seed: int, heading: str, seconds: float) -> tuple[Labelle
 
     run = follow_block(robot, side, max_s=seconds, on_step=log)
     robot.close()
-    sensor = 5 if side == "right" else 0
+    sensor, _diagonal = side_sensors(side)
     readings = [s.proximity[sensor] for s in run.samples]
     distance = travel_mm([s.wheel_counts for s in run.samples])
     first_touch = next((i for i, t in enumerate(touched) if t), len(readings))

@@ -19,6 +19,7 @@ import statistics
 import time
 
 import bard_lab
+from bard_lab import khepera
 from bard_lab.behaviors import WallFollowParams, follow_block
 from bard_lab.sim.world import World
 
@@ -58,7 +59,7 @@ def run_one(world: World, seed: int, heading: str, laps: int, params: WallFollow
     def on_step(sample):
         t = robot.truth()
         if getattr(t, side) == "wall" and sample.state == "following":
-            gaps.append(world.clearance_mm(t.x_mm, t.y_mm) - 27.5)
+            gaps.append(world.clearance_mm(t.x_mm, t.y_mm) - khepera.RADIUS_MM)
 
     ring = expected_ring(world, heading)
     run = follow_block(robot, side, max_s=laps * len(ring) * 9.0, max_places=laps * len(ring),

@@ -8,6 +8,7 @@ from dataclasses import replace
 import pytest
 
 import bard_lab
+from bard_lab import khepera
 from bard_lab.behaviors import (
     WallFollower,
     WallFollowParams,
@@ -29,10 +30,10 @@ P = WallFollowParams()
 
 
 def readings(side: str, value: int, diag: int = 0, front: int = 0) -> list[int]:
-    r = [0] * 8
+    r = [0] * khepera.SENSOR_COUNT
     s, d = side_sensors(side)
     r[s], r[d] = value, diag
-    r[2] = r[3] = front
+    r[khepera.FRONT_LEFT] = r[khepera.FRONT_RIGHT] = front
     return r
 
 
@@ -337,7 +338,8 @@ def test_find_wall_then_aligned(side):
     s, _ = side_sensors(side)
     assert found.found and found.steps >= 1 and not t.contact
     assert found.readings[s] >= P.wall_seen_counts
-    assert max(found.readings[2], found.readings[3]) < P.wall_ahead_counts
+    front = max(found.readings[khepera.FRONT_LEFT], found.readings[khepera.FRONT_RIGHT])
+    assert front < P.wall_ahead_counts
 
 
 @pytest.mark.parametrize("heading, side, seed", [("cw", "right", 1004), ("ccw", "left", 1000)])
