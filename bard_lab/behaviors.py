@@ -165,7 +165,7 @@ class WallFollowParams:
     drift_steps: int = 3
     settle_steps: int = 3
     diag_too_close_counts: int = 200
-    nose_turn_units: float = 2.0
+    nose_turn_units: float = 3.0
     saturated_counts: int = 1000
     saturated_turn_units: float = 1.0
     too_close_counts: int = 1000
