@@ -84,6 +84,9 @@ class DriveParams:
     clear_retries: int = 2           # ... at most this many times before calling it a corner
     inside_stop_counts: int = 750    # at an inside corner, creep up until the front reads this
     creep_mm: float = 45.0           # ... or at most this far
+    inside_diag_counts: int = 1000   # ... or the 45-degree sensor reads this (a short stub)
+    inside_settle_mm: float = 80.0   # ... once the robot has followed this far
+    inside_stub_back_mm: float = 25.0  # ... then back up this much before turning
     inside_back_mm: float = 40.0     # an inside corner found where the side wall ends: back up
     enter_mm: float = 100.0          # from the corridor into an office (stops at a wall)
     office_wall_counts: int = 600
@@ -126,6 +129,7 @@ class CorridorDriver:
         self.stall_since_s: float | None = None
         self.entered_mm = 0.0  # how far the robot drove into the office it is in
         self.after_inside_turn = False  # just turned an inside corner: a door may start here
+        self.inside_stub = False  # an inside corner found by the 45-degree sensor (a stub)
         self.drift_deg_per_mm = 0.0  # odometry heading drift (unequal wheels), learnt
         self.raw_deg = 0.0  # the last uncorrected odometry heading
         self._drift_deg = self._drift_mm = 0.0  # correction so far, odometer when last added
@@ -222,13 +226,15 @@ class CorridorDriver:
         return self.wall_deg + (away if side == "right" else -away)
 
     # ---- the driving loops -----------------------------------------------------------------
-    def _follow(self, side: str, deadline_s: float, resume: bool = False) -> str:
+    def _follow(self, side: str, deadline_s: float, resume: bool = False,
+                inside: bool = False) -> str:
         """Follow the wall until an opening starts ("opening") or a wall is ahead ("ahead").
         With ``resume`` (going on after a blip), a side reading already below ``low_counts``
-        is an opening too: the detector's previous reading was taken before the blip."""
-        return self._follow_wall(side, deadline_s, resume)
-
-    def _follow_wall(self, side: str, deadline_s: float, resume: bool) -> str:
+        is an opening too: the detector's previous reading was taken before the blip. With
+        ``inside`` (the map has an inside corner next), the 45-degree sensor lit up after
+        ``inside_settle_mm`` of following is the end of a short wall ahead ("stub": the side
+        wall may go on past the corner, into an office, and the front sensors miss a stub
+        that sticks out less than the robot's half width)."""
         p = self.p
         detector = self.detector_class(p.threshold_counts, p.rearm_counts)
         fed_mm = seen_mm = last_mm = start_mm = self._odometer_mm()
@@ -240,6 +246,9 @@ class CorridorDriver:
             if front >= p.front_counts:
                 self.robot.stop()
                 return "ahead"
+            if inside and self._stub_ahead(diagonal, now_mm):
+                self.robot.stop()
+                return "stub"
             settled = resume or now_mm - start_mm >= p.settle_mm  # past a door's jamb
             if reading < p.slide_counts and (resume or (settled and not first)):
                 return "opening"  # a slow fall the detector missed, or still in an opening
@@ -267,8 +276,17 @@ class CorridorDriver:
                     expected=f"the block wall on the {side}", seen=f"side reading {reading}")
             self.robot.set_speed(*self._steer(self._aim_deg(side, reading, diagonal)))
 
+    def _stub_ahead(self, diagonal: int, now_mm: float) -> bool:
+        """The 45-degree sensor on the wall side sees a wall end ahead, once the robot has
+        followed ``inside_settle_mm`` since its last spin (before that it may still be
+        turning in towards the wall)."""
+        since = self._stretch_start
+        return diagonal >= self.p.inside_diag_counts and since is not None and (
+            now_mm - since[0] >= self.p.inside_settle_mm)
+
     def _straight(self, side: str, deadline_s: float, max_mm: float, doing: str,
-                  until_low: bool = False, towards_deg: float = 0.0) -> tuple[str, float]:
+                  until_low: bool = False, towards_deg: float = 0.0,
+                  inside: bool = False) -> tuple[str, float]:
         """Hold the course until the side wall is in view ("wall"; with ``until_low``: until
         the side reading is below ``low_counts``, "low"), a wall is ahead ("ahead") or
         ``max_mm`` is driven ("far"), aiming ``towards_deg`` off the wall's direction towards
@@ -279,8 +297,12 @@ class CorridorDriver:
         while True:
             self.robot.set_speed(*self._steer(aim_deg))
             self._check_time(deadline_s, doing)
-            reading, _, front = self._read(side)
-            gone_mm = self._odometer_mm() - start_mm
+            reading, diagonal, front = self._read(side)
+            now_mm = self._odometer_mm()
+            gone_mm = now_mm - start_mm
+            if inside and self._stub_ahead(diagonal, now_mm):
+                self.robot.stop()
+                return "stub", gone_mm
             side_why = ("low" if reading < p.low_counts else "") if until_low else (
                 "wall" if reading >= p.rearm_counts else "")
             why = (side_why or ("ahead" if front >= p.front_counts else "")
@@ -326,7 +348,11 @@ class CorridorDriver:
         resume, clearings = False, 0
         while True:
             self.labels = []
-            if why == "ahead" or self._follow(side, deadline_s, resume) == "ahead":
+            found = "ahead" if why == "ahead" else self._follow(side, deadline_s, resume, inside)
+            if found == "stub":
+                self.inside_stub = True
+                return Sighting("corner", 0.0, frozenset(self.labels[-10:]))
+            if found == "ahead":
                 if inside or clearings >= p.clear_retries:
                     return Sighting("corner", 0.0, frozenset(self.labels[-10:]))
                 # the map has no inside corner here: a door's jamb or the corridor's far
@@ -337,7 +363,11 @@ class CorridorDriver:
                 continue
             if inside:  # the side wall may have ended where the map has an inside corner
                 why, self.confirmed_mm = self._straight(
-                    side, deadline_s, p.noise_gap_mm, "checking an opening", until_low=True)
+                    side, deadline_s, p.noise_gap_mm, "checking an opening", until_low=True,
+                    inside=True)
+                if why == "stub":
+                    self.inside_stub = True
+                    return Sighting("corner", 0.0, frozenset(self.labels[-10:]))
                 if why != "far":
                     self.inside_at_wall_end = why == "low"
                     return Sighting("corner", 0.0, frozenset(self.labels[-10:]))
@@ -393,12 +423,14 @@ class CorridorDriver:
         self.labels = []
         clockwise = -1.0 if side == "right" else 1.0  # turning towards the wall side
         if sighting.gap_mm == 0.0:
-            if self.inside_at_wall_end:  # back up level with the corridor beyond the corner
+            if self.inside_stub:  # the 45-degree sensor saw the stub's end: back up a little
+                self.robot.move_forward(-self.p.inside_stub_back_mm, self.p.speed_units)
+            elif self.inside_at_wall_end:  # back up level with the corridor beyond the corner
                 back_mm = self.p.inside_back_mm + self.confirmed_mm
                 self.robot.move_forward(-back_mm, self.p.speed_units)
             else:
                 self._creep(side, deadline_s)
-            self.inside_at_wall_end = False
+            self.inside_at_wall_end = self.inside_stub = False
             self.wall_deg -= 90.0 * clockwise
             self.after_inside_turn = True
             seen = set(self.labels)
