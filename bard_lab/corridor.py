@@ -83,6 +83,7 @@ class DriveParams:
     jamb_mm: float = 30.0            # ... and expect the wall beside within this
     clear_retries: int = 2           # ... at most this many times before calling it a corner
     inside_stop_counts: int = 750    # at an inside corner, creep up until the front reads this
+    stub_fade: float = 0.5           # ... going back if the front reading falls below this
     creep_mm: float = 45.0           # ... or at most this far
     inside_diag_counts: int = 1000   # ... or the 45-degree sensor reads this (a short stub)
     inside_settle_mm: float = 80.0   # ... once the robot has followed this far
@@ -458,7 +459,9 @@ class CorridorDriver:
     def _creep(self, side: str, deadline_s: float) -> None:
         """Up to the wall ahead, until a front sensor reads ``inside_stop_counts``. If the
         side wall ends first, the wall ahead is only a short stub before a door: back up
-        level with the corridor beyond the corner, as when the corner is found that way."""
+        level with the corridor beyond the corner, as when the corner is found that way. If
+        the wall ahead fades instead (the robot is sliding past a stub's end), go back to
+        where the creeping began."""
         p = self.p
         start_mm = self._odometer_mm()
         self.robot.set_speed(p.speed_units // 2, p.speed_units // 2)
@@ -467,6 +470,10 @@ class CorridorDriver:
             if front >= p.inside_stop_counts:
                 break
             self._check_time(deadline_s, "creeping up to an inside corner")
+            if front < p.front_counts * p.stub_fade:
+                self.robot.stop()
+                self.robot.move_forward(-(self._odometer_mm() - start_mm), p.speed_units)
+                break
             if reading < p.low_counts:
                 self.robot.stop()
                 self.robot.move_forward(-p.inside_back_mm, p.speed_units)
