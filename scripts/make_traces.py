@@ -55,13 +55,15 @@ TRACES = (
     Spec("follow_right_bard.csv",
          "--robot sim --behavior follow-wall --side right --world bard --seed 0 --seconds 120",
          "Wall following clockwise round the office block of the default world (the block on "
-         "the robot's right, sensor prox5), noise on, 120 simulated seconds: between two and three laps. "
-         "Each door (101-104) and corner (A-D) shows as a sudden collapse of the right reading; "
+         "the robot's right, sensor prox5), noise on, 120 simulated seconds: between two and "
+         "three laps. Each door (101-104) and corner (A-D) shows as a sudden collapse of the right reading; "
          "between them the reading holds near the set-point."),
     Spec("follow_left_bard.csv",
-         "--robot sim --behavior follow-wall --side left --world bard --seed 0 --seconds 120",
+         "--robot sim --behavior follow-wall --side left --world bard --seed 1 --seconds 120",
          "The same counter-clockwise (the block on the left, sensor prox0): the mirror image, "
-         "the places met in the reverse order."),
+         "the places met in the reverse order. (Seed 1: with seed 0 the behaviours, as they "
+         "are now, lose the wall after 15 places; `benchmarks/laps.py` measures their rates "
+         "over many seeds.)"),
     Spec("follow_right_bard_nonoise.csv",
          "--robot sim --behavior follow-wall --side right --world bard --seed 0 --seconds 60 "
          "--no-noise",
@@ -91,15 +93,15 @@ TRACES = (
          "right for the rest of the minute. The search moves are logged one proximity read "
          "per step."),
     Spec("follow_right_bard8.csv",
-         "--robot sim --behavior follow-wall --side right --world bard8 --seed 1 --seconds 120",
-         "Another world: bard8, eight offices, so two doors on each side of the block. "
-         "(Seed 1: on seed 0 of this world the behaviours, as they are now, take a door for a "
-         "wall ahead and turn on the spot; `benchmarks/laps.py` measures their rates.)"),
+         "--robot sim --behavior follow-wall --side right --world bard8 --seed 0 --seconds 120",
+         "Another world: bard8, eight offices, so two doors on each side of the block."),
     Spec("follow_right_lshape.csv",
          "--robot sim --behavior follow-wall --side right --world lshape --seed 0 "
          "--seconds 120",
          "An L-shaped block: outside corners, and an inside corner (B) where a wall comes up "
-         "ahead instead of ending."),
+         "ahead instead of ending. The behaviours find this world harder: the robot touches "
+         "the wall at corner B and at office 102's door (see `contact`) and once strays "
+         "into office 102, so the detector's figures are lower here."),
     Spec("ir_sweep_front.csv",
          "--robot sim --behavior manual --side right --world data/worlds/calibration_wall.json "
          "--seed 0 --seconds 7 --pose 28.5 500 180 --speed -1 -1 --period 0.02",

@@ -564,3 +564,10 @@ def test_wall_following_traces_pass_every_door_and_corner(name: str, side: str) 
     assert places <= set(trace.beside(side))
     assert trace["contact"].sum() == 0
     assert trace.end["stopped"] == "time_limit"  # never lost the wall
+
+
+def test_lshape_trace_meets_the_inside_corner() -> None:
+    trace = load_trace(REPO / "data" / "follow_right_lshape.csv")
+    assert "corner:B" in set(trace.beside("right"))        # B is the inside corner
+    assert "inside_corner" in trace.end["places"]          # and the follower turned there
+    assert "corner" in trace.end["places"] and "door" in trace.end["places"]
