@@ -56,8 +56,8 @@ TRACES = (
          "--robot sim --behavior follow-wall --side right --world bard --seed 0 --seconds 120",
          "Wall following clockwise round the office block of the default world (the block on "
          "the robot's right, sensor prox5), noise on, 120 simulated seconds: between two and "
-         "three laps. Each door (101-104) and corner (A-D) shows as a sudden collapse of the right reading; "
-         "between them the reading holds near the set-point."),
+         "three laps. Each door (101-104) and corner (A-D) shows as a sudden collapse of the "
+         "right reading; between them the reading holds near the set-point."),
     Spec("follow_left_bard.csv",
          "--robot sim --behavior follow-wall --side left --world bard --seed 1 --seconds 120",
          "The same counter-clockwise (the block on the left, sensor prox0): the mirror image, "
