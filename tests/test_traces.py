@@ -470,6 +470,7 @@ def test_readme_lists_every_trace_with_its_exact_command() -> None:
     assert shipped == sorted(s.name for s in MAKE.TRACES)
     for spec in MAKE.TRACES:
         assert f"```sh\n{spec.command}\n```" in text, spec.name
+    assert MAKE.listing() in text  # what each shows, as scripts/make_traces.py says
     assert "python scripts/make_traces.py" in text and "simulator" in text
 
 
