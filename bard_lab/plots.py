@@ -42,6 +42,11 @@ COLOURS = {
 }
 
 
+#: :func:`plot_openings` names the true openings (door:101, corner:A) when there are at most
+#: this many; a longer run shows only their shaded spans.
+MAX_SPAN_LABELS = 12
+
+
 def _pyplot() -> Any:
     import matplotlib.pyplot as plt
 
@@ -123,12 +128,14 @@ def plot_openings(readings: Sequence[float], threshold: float, *,
                    label=f"threshold {threshold:g}")
     if rearm is not None:
         top.axhline(rearm, color=COLOURS["threshold"], ls=":", lw=1, label=f"re-arm {rearm:g}")
-    for k, (first, last, name) in enumerate(truth_spans or []):
+    spans = list(truth_spans or [])
+    for k, (first, last, name) in enumerate(spans):
         lo, hi = x[max(0, first)], x[min(len(x) - 1, last)]
         top.axvspan(lo, hi, color=COLOURS["truth"], alpha=0.15, lw=0,
                     label="true opening" if k == 0 else None)
-        top.annotate(name, (lo, 1.0), xycoords=("data", "axes fraction"), fontsize=7,
-                     color="darkgreen", va="top", rotation=90)
+        if len(spans) <= MAX_SPAN_LABELS:  # beyond that the names overlap: leave them out
+            top.annotate(name, (lo, 1.0), xycoords=("data", "axes fraction"), fontsize=7,
+                         color="darkgreen", va="top", rotation=90)
     for k, (i, _) in enumerate(_spans(truth or [], len(r))):
         for ax in (top, bottom):
             ax.axvline(x[i], color=COLOURS["truth"], ls="--", lw=1,
