@@ -174,7 +174,7 @@ class WallFollowParams:
     max_turn_steps: int = 3
     seek_turn_units: int = 1
     hold_steps: int = 0
-    wall_back_counts: int = 60
+    wall_back_counts: int = 45
     confirm_counts: int = 150
     confirm_steps: int = 2
     slide_counts: int | None = 100

@@ -108,14 +108,15 @@ def test_diagonal_sensor_turns_away_too():
 
 def test_follower_holds_course_through_an_opening_and_reports_wall_back():
     f = WallFollower("right")
-    seq = [700, 710, 40, 0, 50, 0, 0, 120, 400, 450]
+    below = P.wall_back_counts - 10  # rises, but not to wall_back_counts
+    seq = [700, 710, 40, 0, below, 0, 0, 120, 400, 450]
     events = []
     for v in seq:
         speeds = f.step(readings("right", v))
         events.append((f.state, f.opening, f.wall_back, speeds))
     assert events[2][:2] == ("opening", True)
     # no steering towards the vanished wall while the opening lasts (course held); a reading
-    # that is not rising (50 after 0 rises, but stays below wall_back_counts) does not end it
+    # that rises but stays below wall_back_counts does not end it
     assert all(e[3] == (P.cruise_speed_units,) * 2 for e in events[2:7])
     assert all(e[0] == "opening" for e in events[2:7])
     # the wall is back once the reading rises to wall_back_counts (120 here)
