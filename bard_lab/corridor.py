@@ -83,6 +83,8 @@ class DriveParams:
     jamb_mm: float = 30.0            # ... and expect the wall beside within this
     clear_retries: int = 2           # ... at most this many times before calling it a corner
     inside_stop_counts: int = 750    # at an inside corner, creep up until the front reads this
+    slide_check_mm: float = 40.0     # ... a slow slide there: look for the wall this far,
+    slide_check_deg: float = 25.0    # ... aiming this much towards it
     stub_fade: float = 0.5           # ... going back if the front reading falls below this
     creep_mm: float = 45.0           # ... or at most this far
     inside_diag_counts: int = 1000   # ... or the 45-degree sensor reads this (a short stub)
@@ -252,7 +254,8 @@ class CorridorDriver:
                 return "stub"
             settled = resume or now_mm - start_mm >= p.settle_mm  # past a door's jamb
             if reading < p.slide_counts and (resume or (settled and not first)):
-                return "opening"  # a slow fall the detector missed, or still in an opening
+                # a slow fall the detector missed ("slide"), or still in an opening
+                return "slide"
             if not settled:
                 pass
             elif first or now_mm - fed_mm >= p.sample_mm:
@@ -362,6 +365,18 @@ class CorridorDriver:
                 self.wall_deg += p.clear_deg if side == "right" else -p.clear_deg
                 self._turn_to(self.wall_deg)
                 continue
+            if inside and found == "slide":
+                # no drop, a slow slide: the robot may only have drifted off the wall. Aim
+                # towards it: if it comes back, follow on; if not, the side wall has ended
+                why, gone_mm = self._straight(side, deadline_s, p.slide_check_mm,
+                                              "checking the wall", towards_deg=p.slide_check_deg,
+                                              inside=True)
+                if why == "wall":
+                    resume, why = False, ""
+                    continue
+                self.inside_stub = why == "stub"
+                self.inside_at_wall_end, self.confirmed_mm = why == "far", gone_mm
+                return Sighting("corner", 0.0, frozenset(self.labels[-10:]))
             if inside:  # the side wall may have ended where the map has an inside corner
                 why, self.confirmed_mm = self._straight(
                     side, deadline_s, p.noise_gap_mm, "checking an opening", until_low=True,
