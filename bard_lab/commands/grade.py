@@ -72,7 +72,7 @@ def _seed(args: argparse.Namespace) -> int | str:
 
 def run(args: argparse.Namespace) -> int:
     from ..grading import gradescope
-    from ..grading.sandbox import Limits
+    from ..grading.sandbox import Limits, is_root
 
     def usage(message: str) -> int:
         print(f"bard-lab grade: {message}", file=sys.stderr)
@@ -91,6 +91,11 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:
         return usage(f"cannot read the bank seed: {exc}")
     limits = Limits(case_s=args.time_limit)
+    if not is_root():
+        print("bard-lab grade: warning: not running as root, so student code runs as you and "
+              "can change any file you can (your copy of the kit included); grade untrusted "
+              "work as root (it then runs as an unprivileged user) or on Gradescope",
+              file=sys.stderr)
     exercises = tuple(dict.fromkeys(args.exercise)) if args.exercise else None
     files, missing = _files(args.submissions)
     results_path = args.results or Path("results.json")
