@@ -336,6 +336,10 @@ def sim_robot(world, seed, start, heading):
         ("bard8", 2, [106, 108, 108], 105, "ccw", ["106", "C", "107", "108"]),
         ("lshape", 1, [102, 103], 101, "cw", ["A", "B", "102", "C", "103"]),  # inside corner B
         ("lshape", 1, [101, 104], 103, "ccw", ["D", "104", "E", "F", "101"]),  # turns round
+        # robots that drift off the wall before inside corner B, whose stub the front
+        # sensors miss: a slide is checked against the wall, the stub seen at 45 degrees
+        ("lshape", 2034, [102], 101, "cw", ["A", "B", "102"]),
+        ("lshape", 2043, [102], 101, "cw", ["A", "B", "102"]),
     ],
 )
 def test_missions_in_the_simulator(world, seed, mail, start, heading, places):
