@@ -73,7 +73,7 @@ class DriveParams:
     slide_counts: int = 60           # following: a reading slid below this is an opening too
     low_counts: int = 100            # an opening is confirmed when the side reading is below
     noise_gap_mm: float = 25.0       # an opening not confirmed within this is noise
-    door_min_mm: float = 45.0        # a door's opening is at least this long ...
+    door_min_mm: float = 50.0        # a door's opening is at least this long ...
     door_max_mm: float = 110.0       # ... and at most this; longer ones are corners
     door_slack: float = 1.35         # where the map has a door, allow this times door_max_mm
     corner_advance_mm: float = 45.0  # at an outside corner: from the confirmation to the turn
