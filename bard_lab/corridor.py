@@ -24,10 +24,11 @@ so the drop it sees does not depend on the speed or the control rate; a reading 
 below ``slide_counts`` without a big drop counts as well (set lower than ``low_counts``: a robot
 drifting a little away from the wall is not yet at an opening). An opening is confirmed when
 the side reading is low within ``noise_gap_mm`` (otherwise it was noise, and following goes on),
-then crossed on a held course until the wall is back: a door if that happens within a door's length,
-a corner if not, or if the corridor's far wall comes up ahead. The map says what comes next, and
-the driver uses it where the sensors cannot tell: an inside corner is a wall ahead, or (when a
-door follows it at once and the wall ahead is too short to see) the end of the side wall; a wall
+then crossed on a held course until the wall is back: a door if that happens within a door's
+length, a corner if not, or if the corridor's far wall comes up ahead. The map says what comes
+next, and the driver uses it where the sensors cannot tell: an inside corner is a wall ahead,
+or (when a door follows it at once and the wall ahead is too short to see) the end of the side
+wall or the end of a short stub seen by the 45-degree sensor; a wall
 ahead where the map has no inside corner is a door's jamb, so the robot turns a little away.
 
 Example:
@@ -83,13 +84,13 @@ class DriveParams:
     jamb_mm: float = 30.0            # ... and expect the wall beside within this
     clear_retries: int = 2           # ... at most this many times before calling it a corner
     inside_stop_counts: int = 750    # at an inside corner, creep up until the front reads this
-    slide_check_mm: float = 40.0     # ... a slow slide there: look for the wall this far,
-    slide_check_deg: float = 25.0    # ... aiming this much towards it
-    stub_fade: float = 0.5           # ... going back if the front reading falls below this
     creep_mm: float = 45.0           # ... or at most this far
-    inside_diag_counts: int = 1000   # ... or the 45-degree sensor reads this (a short stub)
-    inside_settle_mm: float = 80.0   # ... once the robot has followed this far
+    stub_fade: float = 0.5           # ... going back if the front falls below this x front_counts
+    inside_diag_counts: int = 1000   # an inside corner is also the 45-degree sensor reading this
+    inside_settle_mm: float = 80.0   # ... once the robot has followed this far since a spin
     inside_stub_back_mm: float = 25.0  # ... then back up this much before turning
+    slide_check_mm: float = 40.0     # before an inside corner, a slow slide: look for the wall
+    slide_check_deg: float = 25.0    # ... this far, aiming this much towards it
     inside_back_mm: float = 40.0     # an inside corner found where the side wall ends: back up
     enter_mm: float = 100.0          # from the corridor into an office (stops at a wall)
     office_wall_counts: int = 600
@@ -231,8 +232,9 @@ class CorridorDriver:
     # ---- the driving loops -----------------------------------------------------------------
     def _follow(self, side: str, deadline_s: float, resume: bool = False,
                 inside: bool = False) -> str:
-        """Follow the wall until an opening starts ("opening") or a wall is ahead ("ahead").
-        With ``resume`` (going on after a blip), a side reading already below ``low_counts``
+        """Follow the wall until an opening starts: "opening" (the detector saw a drop) or
+        "slide" (the side reading slid below ``slide_counts``), or a wall is ahead ("ahead").
+        With ``resume`` (going on after a blip), a side reading already below ``slide_counts``
         is an opening too: the detector's previous reading was taken before the blip. With
         ``inside`` (the map has an inside corner next), the 45-degree sensor lit up after
         ``inside_settle_mm`` of following is the end of a short wall ahead ("stub": the side
