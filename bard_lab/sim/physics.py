@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import functools
 import math
+import signal
+import threading
 
 import numpy as np
 import pymunk
@@ -183,7 +185,7 @@ class Body:
             shape.cache_bb()
             deepest = 0.0
             normal = None
-            for hit in space.shape_query(shape):
+            for hit in _query_holding_ctrl_c(space, shape):
                 cps = hit.contact_point_set
                 for point in cps.points:
                     if point.distance < deepest:
@@ -288,6 +290,27 @@ class Body:
         self._free_mm = free
         self._noise_i = i
         self.steps = steps
+
+
+#: Ctrl-C held back while pymunk runs Python code from C (see _query_holding_ctrl_c).
+_HELD_SIGNALS = {signal.SIGINT} if hasattr(signal, "pthread_sigmask") else set()
+
+
+def _query_holding_ctrl_c(space: pymunk.Space, shape: pymunk.Shape) -> list:
+    """``space.shape_query(shape)``, with SIGINT held until it returns.
+
+    pymunk collects a query's hits in a Python callback called from C; a KeyboardInterrupt
+    raised in there is printed and swallowed ("Exception ignored from cffi callback"), so a
+    student's Ctrl-C could be lost and the script keep running. Holding SIGINT for the query
+    delivers it a moment later, in ordinary Python code. (No-op where signals cannot be masked.)
+    """
+    if not _HELD_SIGNALS or threading.current_thread() is not threading.main_thread():
+        return space.shape_query(shape)
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD_SIGNALS)
+    try:
+        return space.shape_query(shape)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 @functools.lru_cache(maxsize=16)
