@@ -27,7 +27,7 @@ except KeyboardInterrupt:
 """
 
 
-@pytest.mark.skipif(not hasattr(signal, "pthread_sigmask"), reason="POSIX signals only")
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals only")
 def test_ctrl_c_is_never_swallowed_while_the_robot_pushes_against_a_wall():
     # Without the fix about half of these runs kept going after Ctrl-C.
     for attempt in range(6):

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 import signal
 import threading
 
@@ -292,25 +293,30 @@ class Body:
         self.steps = steps
 
 
-#: Ctrl-C held back while pymunk runs Python code from C (see _query_holding_ctrl_c).
-_HELD_SIGNALS = {signal.SIGINT} if hasattr(signal, "pthread_sigmask") else set()
-
-
 def _query_holding_ctrl_c(space: pymunk.Space, shape: pymunk.Shape) -> list:
-    """``space.shape_query(shape)``, with SIGINT held until it returns.
+    """``space.shape_query(shape)``, with Ctrl-C held until it returns.
 
     pymunk collects a query's hits in a Python callback called from C; a KeyboardInterrupt
     raised in there is printed and swallowed ("Exception ignored from cffi callback"), so a
-    student's Ctrl-C could be lost and the script keep running. Holding SIGINT for the query
-    delivers it a moment later, in ordinary Python code. (No-op where signals cannot be masked.)
+    student's Ctrl-C could be lost and the script keep running. (Masking the signal is not
+    enough: another thread, numpy's BLAS pool say, can take it.) So for the query a handler
+    that only takes note is installed, and a Ctrl-C that came meanwhile is handed to the
+    previous handler afterwards, in ordinary Python code.
     """
-    if not _HELD_SIGNALS or threading.current_thread() is not threading.main_thread():
-        return space.shape_query(shape)
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD_SIGNALS)
+    if threading.current_thread() is not threading.main_thread():
+        return space.shape_query(shape)  # signals are handled on the main thread only
+    caught: list[object] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(frame))
     try:
-        return space.shape_query(shape)
+        hits = space.shape_query(shape)
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        if callable(previous):
+            previous(signal.SIGINT, caught[0])
+        elif previous == signal.SIG_DFL:
+            os.kill(os.getpid(), signal.SIGINT)
+    return hits
 
 
 @functools.lru_cache(maxsize=16)
