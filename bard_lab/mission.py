@@ -260,11 +260,13 @@ class Mission:
         robot has just turned within ``CORNER_CHECK_MM`` of that point."""
         where = f"after {self.map.me} going {self.heading}"
         label = f"{'door' if node.kind == 'office' else 'corner'}:{node.name}"
-        if sighting.truth and label not in sighting.truth and not self.near_corner(node):
+        if getattr(self.robot, "truth", None) is None:
+            return  # a real robot: no ground truth to check against
+        if label not in sighting.truth and not self.near_corner(node):
             raise MissionError(
-                f"counted {node} {where}, but the simulator shows {sorted(sighting.truth)} "
-                "beside the robot there",
-                expected=label, seen=", ".join(sorted(sighting.truth)),
+                f"counted {node} {where}, but the simulator shows "
+                f"{sorted(sighting.truth) or 'nothing'} beside the robot there",
+                expected=label, seen=", ".join(sorted(sighting.truth)) or "nothing",
             )
 
     def near_corner(self, node: Node) -> bool:

@@ -403,6 +403,12 @@ def test_demo_command(tmp_path, capsys):
     assert "--mail takes office numbers" in capsys.readouterr().err
     assert demo.run(parser.parse_args(["--mail", "109", "--plot", str(plot)])) == 2
     assert "not on the ring" in capsys.readouterr().err
+    # a serial robot: a port that is not there, and a simulator-only option, are usage errors
+    assert demo.run(parser.parse_args(["--robot", str(tmp_path / "ttyNONE"),
+                                       "--plot", str(plot)])) == 2
+    assert "cannot connect to" in capsys.readouterr().err
+    assert demo.run(parser.parse_args(["--robot", "loop://", "--seed", "3"])) == 2
+    assert "--seed is a simulator option" in capsys.readouterr().err
 
 
 def test_the_driver_measures_the_odometry_drift_of_unequal_wheels():

@@ -31,7 +31,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--heading", choices=("cw", "ccw"), default="cw",
                         help="direction the robot starts facing (default %(default)s)")
     parser.add_argument("--world", default="bard", help="world name or file (default %(default)s)")
-    parser.add_argument("--seed", type=int, default=0, help="simulator seed (default %(default)s)")
+    parser.add_argument("--seed", type=int, default=None,
+                        help="simulator seed (default 0; only with --robot sim)")
     parser.add_argument("--plot", default="bard-demo.png", metavar="FILE",
                         help="where to save the picture (default %(default)s)")
     parser.add_argument("--robot", default="sim", metavar="sim|PORT",
@@ -50,6 +51,10 @@ def run(args: argparse.Namespace) -> int:
     from bard_lab.sim.world import World
     from bard_lab.topomap import Topomap
 
+    if args.robot != "sim" and args.seed is not None:
+        print("bard-lab demo: --seed is a simulator option; a serial robot has no seed",
+              file=sys.stderr)
+        return 2
     try:
         mail = parse_mail(args.mail)
         world = World.load(args.world)
@@ -61,11 +66,15 @@ def run(args: argparse.Namespace) -> int:
     print(f"world {world.name}: offices {ring}; start at {args.start} facing {args.heading}")
     print(f"mail: {dict(Counter(mail))}")
     print("plan: " + " -> ".join(f"{office} ({way})" for office, way in route))
-    if args.robot == "sim":
-        robot = bard_lab.connect("sim", world=world, seed=args.seed,
-                                 start=(args.start, args.heading))
-    else:
-        robot = bard_lab.connect(args.robot)
+    try:
+        if args.robot == "sim":
+            robot = bard_lab.connect("sim", world=world, seed=args.seed or 0,
+                                     start=(args.start, args.heading))
+        else:
+            robot = bard_lab.connect(args.robot)
+    except (bard_lab.RobotError, ValueError, OSError) as exc:
+        print(f"bard-lab demo: cannot connect to {args.robot}: {exc}", file=sys.stderr)
+        return 2
     code = 0
     try:
         log = deliver(robot, mail, args.start, args.heading, world=world, echo=print)
