@@ -165,8 +165,12 @@ def test_threshold_slider_updates_scores_and_plot(jupyterlab):
             # count and the scores must change (higher ones can sit on a plateau of best F1)
             for _ in range(PRESSES):
                 page.keyboard.press("ArrowLeft")
-            # the kernel has caught up with the last key press: the scores are for the new value
-            target = start - PRESSES * 10
+            # the kernel has caught up with the last key press: the scores are for the new value.
+            # Each press steps down to the next multiple of the slider's step (10), so a start
+            # off that grid (the default 275) first snaps to 270.
+            target = start
+            for _ in range(PRESSES):
+                target = max(0, (target - 1) // 10 * 10)
             page.wait_for_function(
                 "(t) => { const e = document.getElementById('bard-tuner-threshold');"
                 " return e && e.textContent.trim() === String(t); }", arg=target, timeout=60_000)
