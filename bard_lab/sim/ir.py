@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import khepera
+from .grid import cell_centres
 from .world import World
 
 #: The shipped calibration table (derived figures only; see docs/simulator.md).
@@ -285,16 +286,7 @@ def _cull_grid(wall_list: tuple, reach_mm: float) -> tuple:
     walls = np.asarray(wall_list, dtype=float)
     half = 0.5 * np.hypot(walls[:, 1, 0] - walls[:, 0, 0], walls[:, 1, 1] - walls[:, 0, 1])
     all_walls = (wall_lines(walls), half)
-    x0, y0 = walls[:, :, 0].min(), walls[:, :, 1].min()
-    x1, y1 = walls[:, :, 0].max(), walls[:, :, 1].max()
-    pad = 150.0
-    gx0, gy0 = x0 - pad, y0 - pad
-    gnx = int(math.ceil((x1 - x0 + 2 * pad) / _CELL_MM))
-    gny = int(math.ceil((y1 - y0 + 2 * pad) / _CELL_MM))
-    cx = gx0 + (np.arange(gnx) + 0.5) * _CELL_MM
-    cy = gy0 + (np.arange(gny) + 0.5) * _CELL_MM
-    px, py = np.meshgrid(cx, cy, indexing="ij")
-    px, py = px.ravel(), py.ravel()
+    gx0, gy0, gnx, gny, px, py = cell_centres(walls, pad_mm=150.0, cell_mm=_CELL_MM)
     ax, ay = walls[:, 0, 0], walls[:, 0, 1]
     ex, ey = walls[:, 1, 0] - ax, walls[:, 1, 1] - ay
     dx = px[:, None] - ax[None, :]

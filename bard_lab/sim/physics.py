@@ -37,6 +37,7 @@ import numpy as np
 import pymunk
 
 from .. import khepera
+from .grid import cell_centres
 from .world import World
 
 #: Physics step (s). Two steps per 20 ms IR refresh; at 127 units the body moves 10 mm a step.
@@ -321,18 +322,9 @@ def _query_holding_ctrl_c(space: pymunk.Space, shape: pymunk.Shape) -> list:
 
 @functools.lru_cache(maxsize=16)
 def _clearance_grid(walls: tuple) -> tuple[float, float, int, int, list[float]]:
-    x0 = min(min(a[0], b[0]) for a, b in walls)
-    y0 = min(min(a[1], b[1]) for a, b in walls)
-    x1 = max(max(a[0], b[0]) for a, b in walls)
-    y1 = max(max(a[1], b[1]) for a, b in walls)
-    pad = 100.0
-    gx0, gy0 = x0 - pad, y0 - pad
-    gnx = int(math.ceil((x1 - x0 + 2 * pad) / _CELL_MM))
-    gny = int(math.ceil((y1 - y0 + 2 * pad) / _CELL_MM))
-    cx = gx0 + (np.arange(gnx) + 0.5) * _CELL_MM
-    cy = gy0 + (np.arange(gny) + 0.5) * _CELL_MM
-    px, py = np.meshgrid(cx, cy, indexing="ij")
-    d = _distance_to_segments(px.ravel(), py.ravel(), np.asarray(walls, dtype=float))
+    segments = np.asarray(walls, dtype=float)
+    gx0, gy0, gnx, gny, px, py = cell_centres(segments, pad_mm=100.0, cell_mm=_CELL_MM)
+    d = _distance_to_segments(px, py, segments)
     return gx0, gy0, gnx, gny, (d - _CELL_MM * math.sqrt(0.5)).tolist()
 
 
