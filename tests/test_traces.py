@@ -17,6 +17,7 @@ import pytest
 
 from bard_lab import khepera
 from bard_lab.robot import Robot
+from bard_lab.sim.world import Truth
 from bard_lab.traces import (
     BASE_COLUMNS,
     FORMAT_VERSION,
@@ -29,17 +30,6 @@ from bard_lab.traces import (
 )
 
 REPO = Path(__file__).resolve().parent.parent
-
-
-@dataclass
-class FakeTruth:
-    x_mm: float
-    y_mm: float
-    heading_deg: float
-    left: str
-    right: str
-    office: int | None
-    contact: bool
 
 
 class FakeRobot(Robot):
@@ -107,9 +97,9 @@ class FakeSimRobot(FakeRobot):
     def version(self) -> tuple[str, str]:
         return khepera.VIRTUAL_VERSION
 
-    def truth(self) -> FakeTruth:
+    def truth(self) -> Truth:
         right = "door:101" if 0.1 <= self._t < 0.2 - 1e-9 else "wall"
-        return FakeTruth(self._t * 10, -self._t, 90.0, "none", right, None, False)
+        return Truth(self._t * 10, -self._t, 90.0, "none", right, None, False)
 
 
 def drive(robot: Robot, steps: int, speed: tuple[int, int] = (5, 5)) -> None:
