@@ -46,7 +46,9 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from .mission import DeadlineReached, MissionError, Sighting
+from . import khepera
+from .detect import OpeningDetector
+from .mission_types import DeadlineReached, MissionError, Sighting
 from .topomap import Node
 
 
@@ -117,11 +119,7 @@ class CorridorDriver:
     """
 
     def __init__(self, robot: Any, world: Any = None, params: DriveParams | None = None) -> None:
-        from . import khepera
-        from .detect import OpeningDetector
-
         self.robot, self.p = robot, params or DriveParams()
-        self.k, self.detector_class = khepera, OpeningDetector
         self.labels: list[str] = []
         self.trajectory_mm: list[tuple[float, float, float]] = []
         self.truth = getattr(robot, "truth", None)
@@ -159,7 +157,7 @@ class CorridorDriver:
 
     def _odometer_mm(self) -> float:
         left, right = self.robot.wheel_counts()
-        return (left + right) / 2 * self.k.MM_PER_PULSE
+        return (left + right) / 2 * khepera.MM_PER_PULSE
 
     def _check_time(self, deadline_s: float, doing: str) -> None:
         """Raise when the deadline has passed, or the robot has not gone 2 mm for
@@ -181,8 +179,8 @@ class CorridorDriver:
         """The heading from the wheel encoders (odometry), degrees counter-clockwise,
         corrected for the drift learnt so far (``drift_deg_per_mm`` per mm travelled)."""
         left, right = self.robot.wheel_counts()
-        odometer_mm = (left + right) / 2 * self.k.MM_PER_PULSE
-        self.raw_deg = math.degrees((right - left) * self.k.MM_PER_PULSE / self.k.WHEEL_BASE_MM)
+        odometer_mm = (left + right) / 2 * khepera.MM_PER_PULSE
+        self.raw_deg = math.degrees((right - left) * khepera.MM_PER_PULSE / khepera.WHEEL_BASE_MM)
         self._drift_deg += self.drift_deg_per_mm * (odometer_mm - self._drift_mm)
         self._drift_mm = odometer_mm
         return self.raw_deg + self._drift_deg
@@ -241,7 +239,7 @@ class CorridorDriver:
         wall may go on past the corner, into an office, and the front sensors miss a stub
         that sticks out less than the robot's half width)."""
         p = self.p
-        detector = self.detector_class(p.threshold_counts, p.rearm_counts)
+        detector = OpeningDetector(p.threshold_counts, p.rearm_counts)
         fed_mm = seen_mm = last_mm = start_mm = self._odometer_mm()
         first = True
         while True:
@@ -504,7 +502,7 @@ class CorridorDriver:
         were seen by the side sensor, which is ahead of the robot's centre."""
         last = self.last if self.last is not None and self.last.kind == "office" else None
         if last is not None:
-            ahead_mm = self.k.SENSOR_POSES[self.k.RIGHT_SIDE].x_mm
+            ahead_mm = khepera.SENSOR_POSES[khepera.RIGHT_SIDE].x_mm
             self.robot.move_forward(-(last.gap_mm / 2 - ahead_mm), self.p.speed_units)
         self.last = None
         self._record()

@@ -21,9 +21,19 @@ from dataclasses import dataclass, field, replace
 from numbers import Integral
 from typing import Any
 
-from .errors import BardLabError, RobotError
+from .corridor import CorridorDriver
+from .errors import RobotError
+from .mission_types import DeadlineReached, MissionError, PlannerError, Sighting
 from .planner import HEADINGS, plan_next
 from .topomap import Node, Topomap
+
+# the shared types live in mission_types (the driver needs them too); they are part of this
+# module's API as before: bard_lab.mission.MissionError and so on
+__all__ = [
+    "CORNER_CHECK_MM", "DeadlineReached", "Event", "Mission", "MissionError", "MissionLog",
+    "PlannerError", "Planner", "SIDE", "Sighting", "ask_planner", "deliver", "make_bag",
+    "plot_run",
+]
 
 #: The side of the robot the office block is on, for each travel direction (see TEAM.md).
 SIDE = {"cw": "right", "ccw": "left"}
@@ -32,37 +42,6 @@ Planner = Callable[[int, str, dict, list], Any]
 
 #: A corner counted in the simulator is right if the robot turned within this of its point.
 CORNER_CHECK_MM = 100.0
-
-
-class MissionError(BardLabError):
-    """The mission could not go on. ``expected`` and ``seen`` say what went wrong."""
-
-    def __init__(self, message: str, expected: str = "", seen: str = "") -> None:
-        super().__init__(message)
-        self.expected = expected
-        self.seen = seen
-        self.log: MissionLog | None = None  # the log up to the failure, set by deliver()
-
-
-class PlannerError(MissionError):
-    """The planner raised, or answered something that is not a usable plan."""
-
-
-class DeadlineReached(MissionError):
-    """Raised by a driver when the deadline it was given passes; ``deliver`` turns it into a
-    MissionError that names the limit (no progress, or the whole mission's time)."""
-
-
-@dataclass(frozen=True)
-class Sighting:
-    """What the robot met at a place: ``kind`` "door" or "corner" as judged by the driver,
-    ``gap_mm`` the length of the opening along the wall (0 at an inside corner, where a wall
-    comes up ahead), and ``truth`` the simulator's labels beside the robot meanwhile
-    (such as ``"door:102"``; empty on a real robot)."""
-
-    kind: str
-    gap_mm: float
-    truth: frozenset[str] = frozenset()
 
 
 @dataclass(frozen=True)
@@ -379,8 +358,6 @@ def deliver(
     topomap.place_me(start)
     bag = make_bag(mail, topomap.ring)
     if driver is None:
-        from .corridor import CorridorDriver
-
         driver = CorridorDriver(robot, world)
     mission = Mission(robot, driver, topomap, bag, heading, planner, time_limit_s,
                       place_limit_s, echo)
