@@ -25,6 +25,7 @@ from .corridor import CorridorDriver
 from .errors import RobotError
 from .mission_types import DeadlineReached, MissionError, PlannerError, Sighting
 from .planner import HEADINGS, plan_next
+from .plots import plot_world
 from .topomap import Node, Topomap
 
 # the shared types live in mission_types (the driver needs them too); they are part of this
@@ -383,52 +384,20 @@ def _stop_quietly(robot: Any) -> None:
         pass
 
 
-def _door_centre(place: Any) -> tuple[float, float] | None:
-    """The centre (x_mm, y_mm) of an office's door, from a World place (None if unknown)."""
-    door = getattr(place, "door", None)
-    if door is None:
-        return None
-    centre = getattr(door, "centre", None) or getattr(door, "center", None)
-    if centre is None and isinstance(door, (tuple, list)) and door:
-        centre = door[0]
-    return (float(centre[0]), float(centre[1])) if centre is not None else None
-
-
 def plot_run(log: MissionLog, ax: Any = None) -> Any:
-    """Draw a mission: the world's walls, its doors, the trajectory (simulator) and the
-    deliveries numbered in order. Returns the matplotlib Axes.
+    """Draw a mission with :func:`bard_lab.plots.plot_world`: the world's walls and doors, the
+    trajectory (simulator) and the deliveries numbered in order. Returns the matplotlib Axes.
 
     Example:
         >>> plot_run(log).figure.savefig("run.png")   # doctest: +SKIP
     """
-    import matplotlib.pyplot as plt
-
-    if ax is None:
-        _, ax = plt.subplots(figsize=(7, 6))
     world = log.world
-    for (x0, y0), (x1, y1) in getattr(world, "walls", []):
-        ax.plot([x0, x1], [y0, y1], color="black", lw=2)
-    for place in getattr(world, "places", []):
-        centre = _door_centre(place)
-        if centre is not None:
-            ax.plot(*centre, "s", color="tab:blue", ms=5)
-            ax.annotate(place.name, centre, xytext=(4, 4), textcoords="offset points",
-                        color="tab:blue", fontsize=8)
-    if log.trajectory_mm:
-        xs = [p[1] for p in log.trajectory_mm]
-        ys = [p[2] for p in log.trajectory_mm]
-        ax.plot(xs, ys, color="tab:orange", lw=1, label="trajectory")
-        ax.plot(xs[0], ys[0], "o", color="tab:green", label="start")
-    for k, event in enumerate(log.of_kind("deliver"), start=1):
-        if event.xy_mm is not None and None not in event.xy_mm:
-            ax.plot(*event.xy_mm, "o", color="tab:red", ms=14, alpha=0.6)
-            ax.annotate(str(k), event.xy_mm, ha="center", va="center", color="white",
-                        fontweight="bold")
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (mm)")
-    ax.set_ylabel("y (mm)")
+    xs = [p[1] for p in log.trajectory_mm]
+    ys = [p[2] for p in log.trajectory_mm]
+    markers = [(*event.xy_mm, str(k))
+               for k, event in enumerate(log.of_kind("deliver"), start=1)
+               if event.xy_mm is not None and None not in event.xy_mm]
     delivered = ", ".join(f"{o}" for o, _ in log.deliveries) or "none"
-    ax.set_title(f"BARD on {getattr(world, 'name', 'the map')}: delivered to {delivered}")
-    if log.trajectory_mm:
-        ax.legend(loc="upper right", fontsize=8)
-    return ax
+    title = f"BARD on {getattr(world, 'name', 'the map')}: delivered to {delivered}"
+    return plot_world(world, xs, ys, markers=markers, marker_label="delivery", title=title,
+                      ax=ax)

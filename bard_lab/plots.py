@@ -229,17 +229,25 @@ def _door_segment(world: Any, place: Any) -> tuple[tuple[float, float], tuple[fl
 def plot_world(world: Any, x_mm: Sequence[float] | None = None,
                y_mm: Sequence[float] | None = None, *,
                markers: Sequence[Sequence[Any]] | None = None, labels: bool = True,
-               title: str | None = None, ax: Axes | None = None) -> Axes:
+               marker_label: str | None = None, title: str | None = None,
+               ax: Axes | None = None) -> Axes:
     """A world seen from above: walls (black), doors (cyan), office numbers and corner names,
     the trajectory ``x_mm``, ``y_mm`` (orange, start in green) and numbered ``markers``.
 
-    ``world`` is a :class:`bard_lab.sim.World` (anything with ``walls`` and ``places``).
-    ``markers``: (x_mm, y_mm) points, numbered 1, 2, ... in order, or (x_mm, y_mm, text).
+    ``world`` is a :class:`bard_lab.sim.World` (anything with ``walls`` and ``places``; None
+    draws no world). ``markers``: (x_mm, y_mm) points, numbered 1, 2, ... in order, or
+    (x_mm, y_mm, text); ``marker_label`` names them in the legend (say "delivery"). This is
+    the one place that draws a world: traces, the mission's :func:`bard_lab.mission.plot_run`
+    and the widgets all use it.
 
-    Example::
-
-        ax = plot_world(robot.world, trace["x_mm"], trace["y_mm"],
-                        markers=[(trace["x_mm"][i], trace["y_mm"][i]) for i in detected])
+    Example:
+        >>> import matplotlib
+        >>> matplotlib.use("Agg")
+        >>> from bard_lab.sim import World
+        >>> ax = plot_world(World.load("bard"), [600, 700, 800], [680, 680, 680],
+        ...                 markers=[(800, 680, "1")], marker_label="delivery")
+        >>> ax.get_legend_handles_labels()[1]
+        ['trajectory', 'start', 'delivery']
     """
     ax = _axes(ax, figsize=(7, 6))
     for (x0, y0), (x1, y1) in getattr(world, "walls", []):
@@ -269,14 +277,15 @@ def plot_world(world: Any, x_mm: Sequence[float] | None = None,
             ax.plot(xs[0], ys[0], "o", color=COLOURS["start"], ms=6, label="start")
     for k, m in enumerate(markers or [], start=1):
         text = str(m[2]) if len(m) > 2 else str(k)
-        ax.plot(float(m[0]), float(m[1]), "o", color=COLOURS["marker"], ms=13, alpha=0.7)
+        ax.plot(float(m[0]), float(m[1]), "o", color=COLOURS["marker"], ms=13, alpha=0.7,
+                label=marker_label if k == 1 else None)
         ax.annotate(text, (float(m[0]), float(m[1])), ha="center", va="center",
                     color="white", fontsize=7, fontweight="bold")
     ax.set_aspect("equal")
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     ax.set_title(title if title is not None else f"world {getattr(world, 'name', '')}".strip())
-    if x_mm is not None and len(x_mm):
+    if (x_mm is not None and len(x_mm)) or (markers and marker_label):
         ax.legend(loc="upper right", fontsize=7)
     return ax
 

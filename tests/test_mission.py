@@ -354,6 +354,36 @@ def test_missions_in_the_simulator(world, seed, mail, start, heading, places):
     assert len(log.trajectory_mm) > 100 and log.t_s < 120
 
 
+@pytest.fixture(scope="module")
+def bard_run():
+    """One short simulated mission (bard, seed 1, a message from 101 to 102 going cw)."""
+    with sim_robot("bard", 1, 101, "cw") as robot:
+        log = deliver(robot, [102], 101, "cw")
+    return log
+
+
+def test_plot_run_draws_the_world_trajectory_and_numbered_deliveries(bard_run):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    from bard_lab.mission import plot_run
+
+    log = bard_run
+    ax = plot_run(log, Figure().subplots())
+    lines = ax.get_lines()
+    assert len([ln for ln in lines if ln.get_color() == "black"]) == len(log.world.walls)
+    assert len([ln for ln in lines if ln.get_color() == "tab:cyan"]) == len(log.world.offices)
+    trajectory = next(ln for ln in lines if ln.get_label() == "trajectory")
+    assert trajectory.get_xdata().tolist() == [p[1] for p in log.trajectory_mm]
+    assert trajectory.get_ydata().tolist() == [p[2] for p in log.trajectory_mm]
+    (delivery,) = [ln for ln in lines if ln.get_label() == "delivery"]
+    assert (delivery.get_xdata()[0], delivery.get_ydata()[0]) == log.of_kind("deliver")[0].xy_mm
+    assert "1" in [t.get_text() for t in ax.texts]
+    assert ax.get_title() == "BARD on bard: delivered to 102"
+
+
 def ring_of(world):
     from bard_lab.topomap import Topomap
 

@@ -107,6 +107,15 @@ def test_world_walls_doors_trajectory_markers() -> None:
         plot_world(world, xs, ys[:2])
 
 
+def test_world_marker_label_names_the_markers_once_in_the_legend() -> None:
+    world = pytest.importorskip("bard_lab.sim.world").World.load("bard")
+    ax = plot_world(world, markers=[(700, 680), (800, 680)], marker_label="delivery")
+    assert ax.get_legend_handles_labels()[1] == ["delivery"]  # no trajectory: markers only
+    assert ax.get_legend() is not None
+    unnamed = plot_world(world, markers=[(700, 680)])
+    assert unnamed.get_legend() is None and unnamed.get_legend_handles_labels()[1] == []
+
+
 def test_trace_figure_and_sweep_and_calibration() -> None:
     rows = []
     labels = ["wall"] * 3 + ["door:101"] * 3 + ["wall"] * 3
