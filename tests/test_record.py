@@ -63,22 +63,136 @@ def test_find_wall_from_a_pose(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
-        (["--seconds", "0"], "--seconds must be positive"),
+        (["--seconds", "0"], "--seconds must be a positive number, got 0"),
+        (["--seconds", "nan"], "--seconds must be a positive number, got nan"),
+        (["--seconds", "-3"], "--seconds must be a positive number, got -3"),
+        (["--behavior", "manual", "--period", "0"], "--period must be a positive number"),
         (["--speed", "3", "3"], "--speed is for --behavior manual only"),
-        (["--behavior", "manual", "--speed", "200", "0"], "out of range"),
+        (["--behavior", "manual", "--speed", "200", "0"], "--speed 200 is out of range"),
         (["--world", "nowhere"], "unknown world 'nowhere'"),
-        (["--pose", "0", "0", "0"], "pose"),
-        (["--calibration", "/nonexistent.json"], "--calibration"),
+        (["--pose", "0", "0", "0"], "pose (0.0, 0.0, 0.0) puts the robot over a wall"),
+        (["--pose", "600", "nan", "0"], "--pose needs three finite numbers"),
+        (["--start", "999"], "world 'bard' has no office 999"),
+        (["--calibration", "/nonexistent.json"], "--calibration /nonexistent.json"),
         (["--start", "101", "--pose", "600", "680", "0"], "not both"),
+        (["--baud", "0"], "--baud must be a positive rate"),
         (["--robot", "/dev/nonexistent-port", "--world", "bard8", "--seed", "2"],
          "--world, --seed: simulator options, but --robot is the serial port"),
+        (["--robot", "/dev/nonexistent-port"], "cannot connect to /dev/nonexistent-port"),
+        (["--robot", "loop://"], "cannot connect to loop://"),
     ],
 )
-def test_bad_options_exit_1_with_a_message(tmp_path: Path, capsys, extra, message) -> None:
-    status = main(["record", "--seconds", "1", "--quiet", "--out", str(tmp_path / "x.csv"),
-                   *extra])
-    assert status == 1
-    assert message in capsys.readouterr().err
+def test_bad_options_are_usage_errors(tmp_path: Path, capsys, extra, message) -> None:
+    out = tmp_path / "x.csv"
+    status = main(["record", "--seconds", "1", "--quiet", "--out", str(out), *extra])
+    assert status == 2
+    err = capsys.readouterr().err
+    assert "bard-lab record: error:" in err and message in err, err
+    assert "--help" in err
+    assert not out.exists()  # refused before anything was recorded
+
+
+def test_bad_calibration_file_and_out_directory(tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "cal.json"
+    bad.write_text("{not json")
+    assert main(["record", "--seconds", "1", "--quiet", "--calibration", str(bad),
+                 "--out", str(tmp_path / "x.csv")]) == 2
+    assert f"--calibration {bad}: Expecting property name" in capsys.readouterr().err
+    assert main(["record", "--seconds", "1", "--quiet", "--out", str(tmp_path)]) == 2
+    assert "is a directory" in capsys.readouterr().err
+    afile = tmp_path / "plain"
+    afile.write_text("")
+    assert main(["record", "--seconds", "1", "--quiet", "--out", str(afile / "x.csv")]) == 2
+    assert "is not a directory" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--behavior", "fly"], "argument --behavior/--behaviour: invalid choice: 'fly'"),
+        (["--side", "up"], "argument --side: invalid choice: 'up'"),
+        (["--robot"], "argument --robot: expected one argument"),
+        (["--seed", "x"], "argument --seed: invalid int value: 'x'"),
+        (["--seconds", "ten"], "argument --seconds: invalid float value: 'ten'"),
+        (["--speed", "3"], "argument --speed: expected 2 arguments"),
+        (["--speed", "3", "2.5"], "argument --speed: invalid int value: '2.5'"),
+        (["--pose", "1", "2"], "argument --pose: expected 3 arguments"),
+    ],
+)
+def test_malformed_options_exit_2_with_argparse_usage(tmp_path: Path, capsys, extra,
+                                                      message) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["record", "--out", str(tmp_path / "x.csv"), *extra])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: bard-lab record") and message in err, err
+
+
+def test_unknown_option_exits_2(tmp_path: Path, capsys) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["record", "--out", str(tmp_path / "x.csv"), "--colour", "red"])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: bard-lab") and "unrecognized arguments: --colour red" in err
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_out_is_required(capsys) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["record", "--seconds", "1"])
+    assert info.value.code == 2
+    assert "the following arguments are required: --out" in capsys.readouterr().err
+
+
+def test_help_lists_every_option_of_the_issue(capsys) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["record", "--help"])
+    assert info.value.code == 0
+    text = capsys.readouterr().out
+    for option in ("--robot sim|PORT", "--behavior {follow-wall,find-wall,manual}",
+                   "--side {left,right}", "--world WORLD", "--seed SEED", "--seconds SECONDS",
+                   "--out OUT"):
+        assert option in text, option
+
+
+@pytest.mark.parametrize("world", ["bard8", "lshape"])
+def test_other_worlds_and_right_side_with_progress(tmp_path: Path, capsys, world) -> None:
+    from bard_lab.sim.world import World
+
+    out = tmp_path / f"{world}.csv"
+    assert main(["record", "--robot", "sim", "--behavior", "follow-wall", "--side", "right",
+                 "--world", world, "--seed", "7", "--seconds", "6", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    # the progress display: elapsed of total simulated seconds, samples, side reading, truth
+    lines = [ln for ln in err.splitlines() if ln.startswith("[")]
+    assert len(lines) >= 3, err
+    assert "/6 s" in lines[-1] and "samples" in lines[-1] and "prox5=" in lines[-1]
+    assert "beside: " in lines[-1]
+    trace = load_trace(out)
+    # the last progress line is the final state: every sample recorded, the time reached
+    assert f" {len(trace)} samples " in lines[-1]
+    shown_s = float(lines[-1].split("]", 1)[1].split("/", 1)[0])
+    assert shown_s == pytest.approx(trace.t_s[-1] - trace.t_s[0], abs=0.1)
+    assert trace.meta["world"] == world and trace.meta["seed"] == 7
+    assert trace.meta["side"] == "right" and trace.meta["behavior"] == "follow-wall"
+    w = World.load(world)
+    assert trace.meta["start_office"] == w.offices[0]
+    # clockwise start beside the first office: its door is on the right
+    assert trace.beside("right")[0] == f"door:{w.offices[0]}"
+    # follow-wall ends at its own time limit: the last control step starts before 6 s
+    assert 6.0 - 0.2 <= trace.t_s[-1] - trace.t_s[0] < 6.0 + 15.0
+    assert trace.end["stopped"] == "time_limit"
+
+
+def test_world_file_path(tmp_path: Path) -> None:
+    from bard_lab.sim import world as world_module
+
+    path = Path(world_module.__file__).parent / "worlds" / "bard8.json"
+    out = tmp_path / "w.csv"
+    assert main(["record", "--world", str(path), "--seconds", "2", "--quiet",
+                 "--out", str(out)]) == 0
+    trace = load_trace(out)
+    assert trace.meta["world"] == "bard8" and f"--world {path}" in trace.meta["command"]
 
 
 def test_serial_recording_from_the_virtual_khepera(tmp_path: Path) -> None:

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import shlex
 import signal
 import sys
@@ -116,6 +117,10 @@ class _CtrlC:
             signal.signal(signal.SIGINT, self._old)
 
 
+class UsageError(ValueError):
+    """The command line asks for something impossible (found before anything is recorded)."""
+
+
 def _check_target(args: argparse.Namespace) -> None:
     """Simulator options on a serial robot are a mistake; fill in the simulator defaults."""
     sim_only = {"--world": args.world, "--seed": args.seed, "--start": args.start,
@@ -123,14 +128,49 @@ def _check_target(args: argparse.Namespace) -> None:
     if args.robot != "sim":
         given = [name for name, value in sim_only.items() if value is not None]
         if given:
-            raise ValueError(f"{', '.join(given)}: simulator options, but --robot is the serial "
-                             f"port {args.robot!r}")
+            raise UsageError(f"{', '.join(given)}: simulator options, but --robot is the "
+                             f"serial port {args.robot!r}")
         return
     args.world = "bard" if args.world is None else args.world
     args.seed = 0 if args.seed is None else args.seed
     args.noise = True if args.noise is None else args.noise
     if args.pose is not None and args.start is not None:
-        raise ValueError("give --start OFFICE or --pose X Y HEADING, not both")
+        raise UsageError("give --start OFFICE or --pose X Y HEADING, not both")
+
+
+def _check_options(args: argparse.Namespace) -> Any:
+    """Every check that needs no robot; returns the --calibration file's contents (or None).
+    Raises :class:`UsageError` naming the option."""
+    from bard_lab import khepera
+
+    _check_target(args)
+    if not math.isfinite(args.seconds) or args.seconds <= 0:
+        raise UsageError(f"--seconds must be a positive number, got {args.seconds:g}")
+    if not math.isfinite(args.period) or args.period <= 0:
+        raise UsageError(f"--period must be a positive number of seconds, got {args.period:g}")
+    for v in args.speed:
+        if abs(v) > khepera.MAX_SPEED_UNITS:
+            raise UsageError(f"--speed {v} is out of range -{khepera.MAX_SPEED_UNITS}.."
+                             f"{khepera.MAX_SPEED_UNITS} speed units")
+    if args.behavior != "manual" and tuple(args.speed) != (0, 0):
+        raise UsageError("--speed is for --behavior manual only")
+    if args.baud is not None and args.baud <= 0:
+        raise UsageError(f"--baud must be a positive rate such as {khepera.DEFAULT_BAUD}, "
+                         f"got {args.baud}")
+    if args.pose is not None and not all(math.isfinite(v) for v in args.pose):
+        raise UsageError(f"--pose needs three finite numbers, got {args.pose}")
+    out = Path(args.out)
+    if out.is_dir():
+        raise UsageError(f"--out {args.out} is a directory; give a file name")
+    parent = next((p for p in out.absolute().parents if p.exists()), None)
+    if parent is not None and not parent.is_dir():
+        raise UsageError(f"--out {args.out}: {parent} is not a directory")
+    if args.calibration is None:
+        return None
+    try:
+        return json.loads(Path(args.calibration).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UsageError(f"--calibration {args.calibration}: {exc}") from None
 
 
 def _connect(args: argparse.Namespace) -> Any:
@@ -166,23 +206,33 @@ class _Progress:
         self.samples = 0
         self.t_s = 0.0
         self._last_shown = -1.0
+        self._shown_samples = 0
+        self._row: dict[str, Any] | None = None
 
     def update(self, t_s: float, row: dict[str, Any]) -> None:
         self.samples += 1
         self.t_s = t_s
+        self._row = row
         if self.quiet:
             return
         step = 0.2 if self.tty else max(self.seconds / 10, 1.0)
         if t_s - self._last_shown < step and t_s < self.seconds:
             return
-        self._last_shown = t_s
-        frac = min(1.0, t_s / self.seconds) if self.seconds > 0 else 1.0
+        self._show()
+
+    def _show(self) -> None:
+        from bard_lab import khepera
+
+        row = self._row
+        self._last_shown = self.t_s
+        self._shown_samples = self.samples
+        frac = min(1.0, self.t_s / self.seconds) if self.seconds > 0 else 1.0
         bar = "#" * round(20 * frac)
         beside = ""
-        key = "beside_right" if self.sensor == 5 else "beside_left"
+        key = "beside_right" if self.sensor == khepera.RIGHT_SIDE else "beside_left"
         if key in row:
             beside = f"  beside: {row[key]}"
-        text = (f"[{bar:<20}] {t_s:6.1f}/{self.seconds:g} s  {self.samples} samples  "
+        text = (f"[{bar:<20}] {self.t_s:6.1f}/{self.seconds:g} s  {self.samples} samples  "
                 f"prox{self.sensor}={row[f'prox{self.sensor}']:4d}{beside}")
         if self.tty:
             sys.stderr.write("\r" + text.ljust(90))
@@ -191,7 +241,12 @@ class _Progress:
         sys.stderr.flush()
 
     def done(self) -> None:
-        if not self.quiet and self.tty:
+        """Show the final state (if the last row was not shown yet) and end the line."""
+        if self.quiet:
+            return
+        if self._row is not None and self._shown_samples != self.samples:
+            self._show()
+        if self.tty:
             sys.stderr.write("\n")
             sys.stderr.flush()
 
@@ -201,24 +256,10 @@ def record(args: argparse.Namespace, argv_text: str | None = None) -> tuple[str,
     (the trace keeps every sample taken before them)."""
     from bard_lab import khepera
     from bard_lab.behaviors import WallFollowParams, find_wall, follow_block
+    from bard_lab.errors import RobotError
     from bard_lab.traces import Recorder
 
-    _check_target(args)
-    if args.seconds <= 0:
-        raise ValueError(f"--seconds must be positive, got {args.seconds:g}")
-    if args.period <= 0:
-        raise ValueError(f"--period must be positive, got {args.period:g}")
-    for v in args.speed:
-        if abs(v) > khepera.MAX_SPEED_UNITS:
-            raise ValueError(f"--speed {v} is out of range -127..127 speed units")
-    if args.behavior != "manual" and tuple(args.speed) != (0, 0):
-        raise ValueError("--speed is for --behavior manual only")
-    calibration = None
-    if args.calibration is not None:
-        try:
-            calibration = json.loads(Path(args.calibration).read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as exc:
-            raise ValueError(f"--calibration {args.calibration}: {exc}") from None
+    calibration = _check_options(args)
     params = WallFollowParams()
     meta: dict[str, Any] = {
         "behavior": args.behavior, "side": args.side, "seconds": args.seconds,
@@ -230,7 +271,11 @@ def record(args: argparse.Namespace, argv_text: str | None = None) -> tuple[str,
         meta["params"] = asdict(params)
     sensor = khepera.RIGHT_SIDE if args.side == "right" else khepera.LEFT_SIDE
     progress = _Progress(args.seconds, sensor, args.quiet)
-    robot = _connect(args)
+    try:
+        robot = _connect(args)
+    except (ValueError, TypeError, OSError, RobotError) as exc:
+        where = "the simulator" if args.robot == "sim" else args.robot
+        raise UsageError(f"cannot connect to {where}: {exc}") from exc
     try:
         if args.robot == "sim":
             meta["start"] = list(args.pose) if args.pose is not None else None
@@ -289,13 +334,19 @@ def record(args: argparse.Namespace, argv_text: str | None = None) -> tuple[str,
 
 
 def run(args: argparse.Namespace) -> int:
+    """Exit codes: 0 recorded; 2 a usage error (a bad option, a robot that cannot be reached;
+    nothing recorded); 1 the recording failed part way (the file keeps the samples taken);
+    130 Ctrl-C (the file keeps the samples taken)."""
     try:
-        _check_target(args)
+        _check_options(args)
         argv_text = "bard-lab record " + " ".join(shlex.quote(a) for a in _argv(args))
         path, samples = record(args, argv_text)
     except KeyboardInterrupt:
         print(f"interrupted: the samples taken so far are in {args.out}", file=sys.stderr)
         return 130
+    except UsageError as exc:
+        print(f"bard-lab record: error: {exc}\n(see bard-lab record --help)", file=sys.stderr)
+        return 2
     except (ValueError, TypeError, OSError) as exc:
         print(f"bard-lab record: {exc}", file=sys.stderr)
         if Path(args.out).exists():
