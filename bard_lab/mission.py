@@ -18,7 +18,7 @@ import math
 from collections import Counter
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field, replace
-from numbers import Integral
+from numbers import Integral, Real
 from typing import Any
 
 from .corridor import CorridorDriver
@@ -31,9 +31,9 @@ from .topomap import Node, Topomap
 # the shared types live in mission_types (the driver needs them too); they are part of this
 # module's API as before: bard_lab.mission.MissionError and so on
 __all__ = [
-    "CORNER_CHECK_MM", "DeadlineReached", "Event", "Mission", "MissionError", "MissionLog",
-    "PlannerError", "Planner", "SIDE", "Sighting", "ask_planner", "deliver", "make_bag",
-    "plot_run",
+    "CORNER_CHECK_MM", "DELIVER_DWELL_S", "DeadlineReached", "Event", "Mission", "MissionError",
+    "MissionLog", "PlannerError", "Planner", "SIDE", "Sighting", "ask_planner", "deliver",
+    "make_bag", "plot_run",
 ]
 
 #: The side of the robot the office block is on, for each travel direction (see TEAM.md).
@@ -43,6 +43,10 @@ Planner = Callable[[int, str, dict, list], Any]
 
 #: A corner counted in the simulator is right if the robot turned within this of its point.
 CORNER_CHECK_MM = 100.0
+
+#: How long the robot waits in an office with LED 0 on while it delivers (robot time), by
+#: default: long enough to see the delivery, short beside the drive round the block.
+DELIVER_DWELL_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -173,16 +177,20 @@ class Mission:
     Sighting``, ``turn_corner(side, sighting, deadline_s) -> truth labels``,
     ``stop_at_door``, ``enter_office``, ``exit_office`` and ``turn_round`` (each with
     ``side, deadline_s``), and raises :class:`DeadlineReached` when a deadline passes.
+    ``enter_office`` leaves the robot stopped in the office, where it waits
+    ``deliver_dwell_s`` with LED 0 on.
     """
 
     def __init__(self, robot: Any, driver: Any, topomap: Topomap, bag: Counter, heading: str,
                  planner: Planner, time_limit_s: float, place_limit_s: float,
-                 echo: Callable[[str], None] | None) -> None:
+                 echo: Callable[[str], None] | None,
+                 deliver_dwell_s: float = DELIVER_DWELL_S) -> None:
         self.robot, self.driver, self.map, self.bag = robot, driver, topomap, bag
         self.heading, self.planner, self.echo = heading, planner, echo
         self.t0_s = robot.time
         self.deadline_s = self.t0_s + time_limit_s
         self.place_limit_s = place_limit_s
+        self.deliver_dwell_s = deliver_dwell_s
         self.log = MissionLog()
 
     # ---- log ------------------------------------------------------------------------------
@@ -304,14 +312,20 @@ class Mission:
         self.drive("stop_at_door", side)
 
     def deliver_here(self, office: int) -> None:
+        """Enter the office (the driver stops there), check the robot is on its floor, then
+        deliver where it can be seen: LED 0 on for ``deliver_dwell_s`` of robot time, off
+        again before it comes out."""
         side = SIDE[self.heading]
         self.drive("enter_office", side)
         self.check_in_office(office)
         count = self.bag.pop(office)
         self.robot.led(0, True)
-        self.event("deliver", f"{count} message{'s' * (count != 1)} for {office}",
-                   office=office, mail={office: count})
-        self.robot.led(0, False)
+        try:
+            self.event("deliver", f"{count} message{'s' * (count != 1)} for {office}",
+                       office=office, mail={office: count})
+            self.robot.sleep(self.deliver_dwell_s)
+        finally:
+            self.robot.led(0, False)
         self.drive("exit_office", side)
 
 
@@ -325,6 +339,7 @@ def deliver(
     *,
     time_limit_s: float = 900.0,
     place_limit_s: float = 60.0,
+    deliver_dwell_s: float = DELIVER_DWELL_S,
     echo: Callable[[str], None] | None = None,
     driver: Any = None,
 ) -> MissionLog:
@@ -334,7 +349,9 @@ def deliver(
     ``mail`` is a mapping office -> messages or a list of offices (one per message). The map
     comes from ``world`` or, on the simulator, from ``robot.world``. ``echo`` (for example
     ``print``) receives each log line as it happens. ``time_limit_s`` bounds the whole
-    mission and ``place_limit_s`` the time from one place to the next (robot time). On any
+    mission and ``place_limit_s`` the time from one place to the next (robot time). In each
+    office the robot delivers stopped, with LED 0 on for ``deliver_dwell_s`` (robot time,
+    default :data:`DELIVER_DWELL_S`; 0 for just a blink). On any
     failure the robot is stopped and a :class:`MissionError` says what was expected and seen.
 
     Example:
@@ -346,6 +363,10 @@ def deliver(
         raise ValueError(f"heading must be 'cw' or 'ccw', got {heading!r}")
     if not callable(planner):
         raise TypeError(f"planner must be a function like plan_next, got {planner!r}")
+    if isinstance(deliver_dwell_s, bool) or not isinstance(deliver_dwell_s, Real):
+        raise TypeError(f"deliver_dwell_s must be a number of seconds, got {deliver_dwell_s!r}")
+    if not math.isfinite(deliver_dwell_s) or deliver_dwell_s < 0:
+        raise ValueError(f"deliver_dwell_s must be a finite time >= 0 s, got {deliver_dwell_s!r}")
     world = world if world is not None else getattr(robot, "world", None)
     if world is None:
         raise ValueError("no map: pass world=... (a World or world name) for a real robot")
@@ -361,7 +382,7 @@ def deliver(
     if driver is None:
         driver = CorridorDriver(robot, world)
     mission = Mission(robot, driver, topomap, bag, heading, planner, time_limit_s,
-                      place_limit_s, echo)
+                      place_limit_s, echo, deliver_dwell_s=float(deliver_dwell_s))
     mission.log.world = world
     try:
         mission.run()

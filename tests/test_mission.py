@@ -3,12 +3,14 @@ simulator on every shipped world."""
 
 from __future__ import annotations
 
+import re
 from collections import Counter
 from dataclasses import dataclass
 
 import pytest
 
 from bard_lab.mission import (
+    DELIVER_DWELL_S,
     DeadlineReached,
     MissionError,
     PlannerError,
@@ -44,11 +46,11 @@ class Truth:
 
 
 class FakeRobot:
-    """Just what the mission touches: time, stop, led, truth (optional), world."""
+    """Just what the mission touches: time, stop, led, sleep, truth (optional), world."""
 
     def __init__(self, world, with_truth=True):
         self.world, self.time, self.office = world, 0.0, None
-        self.stops, self.leds = 0, []
+        self.stops, self.leds, self.led_t_s = 0, [], []
         if with_truth:
             self.truth = lambda: Truth(self.office)
 
@@ -57,6 +59,10 @@ class FakeRobot:
 
     def led(self, index, on):
         self.leds.append((index, on))
+        self.led_t_s.append(self.time)
+
+    def sleep(self, seconds):
+        self.time += seconds
 
 
 class FakeDriver:
@@ -179,6 +185,38 @@ def test_echo_prints_each_line_as_it_happens():
     assert lines == [str(e) for e in log]
     assert "deliver" in lines[-2] and "1 message for 102" in lines[-2]
     assert str(log) == "\n".join(lines)
+
+
+def test_each_delivery_lights_led_0_for_the_dwell_time_in_the_office():
+    robot, driver, log = run([102, 103], deliver_dwell_s=2.5)
+    assert robot.leds == [(0, True), (0, False)] * 2
+    on_s, off_s = robot.led_t_s[0::2], robot.led_t_s[1::2]
+    assert [off - on for on, off in zip(on_s, off_s, strict=True)] == [2.5, 2.5]
+    assert [e.t_s for e in log.of_kind("deliver")] == on_s  # logged as the LED goes on
+    # the LED is on between entering and leaving the office: no driving meanwhile
+    calls = [(name, t_s) for name, _, _, t_s in driver.calls]
+    for on, off in zip(on_s, off_s, strict=True):
+        before = [name for name, t_s in calls if t_s <= on][-1]
+        after = next(name for name, t_s in calls if t_s >= off)
+        assert (before, after) == ("enter_office", "exit_office")
+        assert not [name for name, t_s in calls if on < t_s < off]
+    # the dwell is robot time added to the mission, nothing else changes
+    _, _, quick = run([102, 103], deliver_dwell_s=0)
+    assert quick.places == log.places and quick.deliveries == log.deliveries
+    assert log.t_s - quick.t_s == pytest.approx(2 * 2.5)
+    _, _, default = run([102, 103])
+    assert default.t_s - quick.t_s == pytest.approx(2 * DELIVER_DWELL_S)
+
+
+@pytest.mark.parametrize("dwell, error, message", [
+    (-1.0, ValueError, "deliver_dwell_s must be a finite time >= 0 s, got -1.0"),
+    (float("nan"), ValueError, "deliver_dwell_s must be a finite time"),
+    ("1", TypeError, "deliver_dwell_s must be a number of seconds, got '1'"),
+    (True, TypeError, "deliver_dwell_s must be a number of seconds, got True"),
+])
+def test_bad_dwell_time(dwell, error, message):
+    with pytest.raises(error, match=re.escape(message)):
+        run([102], deliver_dwell_s=dwell)
 
 
 def test_real_robot_without_truth_still_runs():
@@ -356,10 +394,32 @@ def test_missions_in_the_simulator(world, seed, mail, start, heading, places):
 
 @pytest.fixture(scope="module")
 def bard_run():
-    """One short simulated mission (bard, seed 1, a message from 101 to 102 going cw)."""
+    """One short simulated mission (bard, seed 1, a message from 101 to 102 going cw), with
+    every LED call recorded: (index, on, robot time, pose and office from the ground truth)."""
     with sim_robot("bard", 1, 101, "cw") as robot:
+        switch, leds = robot.led, []
+
+        def led(index, on):
+            t = robot.truth()
+            leds.append((index, on, robot.time, (t.x_mm, t.y_mm, t.heading_deg), t.office))
+            switch(index, on)
+
+        robot.led = led
         log = deliver(robot, [102], 101, "cw")
-    return log
+        assert robot.leds[0] is False  # off at the end
+    return log, leds
+
+
+def test_simulated_delivery_keeps_led_0_on_in_the_office_for_the_dwell(bard_run):
+    log, leds = bard_run
+    assert [(index, on, office) for index, on, _, _, office in leds] == [
+        (0, True, 102), (0, False, 102)]
+    (_, _, on_s, on_pose, _), (_, _, off_s, off_pose, _) = leds
+    # the dwell, plus the LED command's own time on the 9600-baud link
+    assert DELIVER_DWELL_S <= off_s - on_s < DELIVER_DWELL_S + 0.05
+    assert on_pose == off_pose  # stopped while it delivers
+    (event,) = log.of_kind("deliver")
+    assert event.xy_mm == on_pose[:2]
 
 
 def test_plot_run_draws_the_world_trajectory_and_numbered_deliveries(bard_run):
@@ -370,7 +430,7 @@ def test_plot_run_draws_the_world_trajectory_and_numbered_deliveries(bard_run):
 
     from bard_lab.mission import plot_run
 
-    log = bard_run
+    log, _ = bard_run
     ax = plot_run(log, Figure().subplots())
     lines = ax.get_lines()
     assert len([ln for ln in lines if ln.get_color() == "black"]) == len(log.world.walls)
