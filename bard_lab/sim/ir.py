@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import khepera
-from .grid import cell_centres
+from .grid import cell_centres, end_distances, segment_distances
 from .world import World
 
 #: The shipped calibration table (derived figures only; see docs/simulator.md).
@@ -287,19 +287,11 @@ def _cull_grid(wall_list: tuple, reach_mm: float) -> tuple:
     half = 0.5 * np.hypot(walls[:, 1, 0] - walls[:, 0, 0], walls[:, 1, 1] - walls[:, 0, 1])
     all_walls = (wall_lines(walls), half)
     gx0, gy0, gnx, gny, px, py = cell_centres(walls, pad_mm=150.0, cell_mm=_CELL_MM)
-    ax, ay = walls[:, 0, 0], walls[:, 0, 1]
-    ex, ey = walls[:, 1, 0] - ax, walls[:, 1, 1] - ay
-    dx = px[:, None] - ax[None, :]
-    dy = py[:, None] - ay[None, :]
-    s = np.clip((dx * ex + dy * ey) / (ex * ex + ey * ey), 0.0, 1.0)
-    dist = np.hypot(dx - s * ex, dy - s * ey)
     reach = reach_mm + _CELL_MM * math.sqrt(0.5) + 1.0
-    near = dist <= reach
+    near = segment_distances(px, py, walls) <= reach
     # a cell whose nearby walls all have both ends out of reach: every hit that matters
     # lies inside its segment, so the walls can be treated as infinite lines
-    end_a = np.hypot(px[:, None] - ax[None, :], py[:, None] - ay[None, :])
-    end_b = np.hypot(px[:, None] - ax[None, :] - ex[None, :],
-                     py[:, None] - ay[None, :] - ey[None, :])
+    end_a, end_b = end_distances(px, py, walls)
     ends_near = near & ((end_a <= reach) | (end_b <= reach))
     cache: dict[bytes, tuple | None] = {}
     cells: list[tuple | None] = []

@@ -37,7 +37,7 @@ import numpy as np
 import pymunk
 
 from .. import khepera
-from .grid import cell_centres
+from .grid import cell_centres, segment_distances
 from .world import World
 
 #: Physics step (s). Two steps per 20 ms IR refresh; at 127 units the body moves 10 mm a step.
@@ -324,20 +324,10 @@ def _query_holding_ctrl_c(space: pymunk.Space, shape: pymunk.Shape) -> list:
 def _clearance_grid(walls: tuple) -> tuple[float, float, int, int, list[float]]:
     segments = np.asarray(walls, dtype=float)
     gx0, gy0, gnx, gny, px, py = cell_centres(segments, pad_mm=100.0, cell_mm=_CELL_MM)
-    d = _distance_to_segments(px, py, segments)
+    d = segment_distances(px, py, segments).min(axis=1)
     return gx0, gy0, gnx, gny, (d - _CELL_MM * math.sqrt(0.5)).tolist()
 
 
 def distance_to_walls(px: np.ndarray, py: np.ndarray, world: World) -> np.ndarray:
     """Distance from each point to the nearest wall of ``world`` (vectorised), mm."""
-    return _distance_to_segments(px, py, np.asarray(world.walls, dtype=float))
-
-
-def _distance_to_segments(px: np.ndarray, py: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """Distance from each point to the nearest of the segments ``w`` (W, 2, 2)."""
-    ax, ay = w[:, 0, 0], w[:, 0, 1]
-    ex, ey = w[:, 1, 0] - ax, w[:, 1, 1] - ay
-    dx = px[:, None] - ax[None, :]
-    dy = py[:, None] - ay[None, :]
-    s = np.clip((dx * ex + dy * ey) / (ex * ex + ey * ey), 0.0, 1.0)
-    return np.hypot(dx - s * ex, dy - s * ey).min(axis=1)
+    return segment_distances(px, py, np.asarray(world.walls, dtype=float)).min(axis=1)
