@@ -222,21 +222,28 @@ class Trace:
         self.side_index(side)
         return self.columns[f"beside_{side}"]
 
-    def true_openings(self, side: str, merge_samples: int = 3) -> list[int]:
+    def true_openings(self, side: str, merge_samples: int = 3,
+                      skip_initial: bool = False) -> list[int]:
         """Sample indices where a true door or corner comes into view on ``side`` (simulator
-        only), by :func:`bard_lab.detect.opening_starts`.
+        only), by :func:`bard_lab.detect.opening_starts`. With ``skip_initial``, an opening
+        already beside the robot at the first sample (the door a recording starts at) is left
+        out: no detector can report it (sample 0 has no previous reading).
 
         Example: on a trace that passes office 101's door on the right,
         ``trace.beside("right")[i] == "door:101"`` for the first ``i`` returned.
         """
-        return detect.opening_starts([str(v) for v in self.beside(side)], merge_samples)
+        return detect.opening_starts([str(v) for v in self.beside(side)], merge_samples,
+                                     skip_initial=skip_initial)
 
-    def labelled_run(self, side: str, merge_samples: int = 3) -> detect.LabelledRun:
+    def labelled_run(self, side: str, merge_samples: int = 3,
+                     skip_initial: bool = False) -> detect.LabelledRun:
         """This trace as a :class:`bard_lab.detect.LabelledRun` (side readings, travel, true
-        opening starts) for :func:`bard_lab.detect.sweep_thresholds`. Simulator only."""
+        opening starts) for :func:`bard_lab.detect.sweep_thresholds`. Simulator only.
+        ``skip_initial=True`` leaves out the opening the recording starts beside (see
+        :meth:`true_openings`), which would otherwise count as a miss at every threshold."""
         return detect.LabelledRun(
             readings=self.side_readings(side).tolist(), distance_mm=self.travel_mm().tolist(),
-            truth=self.true_openings(side, merge_samples), name=self.path or "")
+            truth=self.true_openings(side, merge_samples, skip_initial), name=self.path or "")
 
     def _need_truth(self, what: str) -> None:
         if not self.has_truth:
@@ -688,11 +695,18 @@ class RecordingRobot(Robot):
 # ---------------------------------------------------------------------------------------------
 def _lines(path: str | os.PathLike[str]) -> tuple[list[str], bool]:
     """The file's lines without terminators, and whether the last one was terminated."""
+    with open(path, "rb") as f:
+        data = f.read()
     try:
-        with open(path, encoding="utf-8", newline="") as f:
-            text = f.read()
+        text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise TraceError(f"not a text (UTF-8) file: {exc}", path=path) from None
+        # a file cut in the middle of a character (only the last 3 bytes can be one): the cut
+        # line is dropped below like any unterminated line
+        if exc.reason != "unexpected end of data" or exc.start < len(data) - 3:
+            where = data[:exc.start].count(b"\n") + 1
+            raise TraceError(f"not a text (UTF-8) file: {exc.reason} at byte {exc.start}",
+                             path=path, line=where) from None
+        text = data[:exc.start].decode("utf-8")
     text = text.removeprefix("\ufeff")  # a byte-order mark from a Windows editor
     if text == "":
         raise TraceError("the file is empty", path=path)
@@ -758,8 +772,9 @@ def load_trace(path: str | os.PathLike[str]) -> Trace:
         raise FileNotFoundError(f"no trace file at {path!r}")
     lines, terminated = _lines(path)
     partial = None
-    if not terminated and not lines[-1].startswith("# end:"):
+    if not terminated and not _whole_end_line(lines[-1]):
         # the recorder ends every line with a newline: an unterminated last line is a cut
+        # (an end line without its newline is kept when it is whole, e.g. after hand editing)
         partial = lines.pop()
         if not lines:
             raise TraceError("the file holds only a half-written first line", path=path)
@@ -832,6 +847,16 @@ def load_trace(path: str | os.PathLike[str]) -> Trace:
                  end=end, partial_line=partial, path=path, column_order=columns)
 
 
+def _whole_end_line(line: str) -> bool:
+    """True for a complete ``# end: {...}`` line (its JSON object parses)."""
+    if not line.startswith("# end:"):
+        return False
+    try:
+        return isinstance(json.loads(line[len("# end:"):]), dict)
+    except json.JSONDecodeError:
+        return False
+
+
 def _empty_trace(meta: dict[str, Any], path: str, partial: str) -> Trace:
     """A recording cut inside its header line: metadata only, no samples."""
     if "robot" not in meta:
@@ -863,9 +888,12 @@ def _check_header(line: str, number: int, path: str) -> tuple[str, ...]:
 
 
 def score_trace(trace: Trace, side: str, threshold: float, tolerance_mm: float,
-                rearm: float | None = None) -> dict[str, Any]:
+                rearm: float | None = None, skip_initial: bool = True) -> dict[str, Any]:
     """Run the opening detector on a simulator trace's ``side`` sensor and score it against the
     true openings (:func:`bard_lab.detect.match_openings`, distances from the encoders).
+    The opening the robot is already beside at the first sample is not counted unless
+    ``skip_initial=False``: it did not start within the recording, and no detection can be
+    at sample 0, so it would be a miss whatever the detector.
 
     Returns a dict: ``detected`` (count), ``true`` (count), ``matched``, ``precision``,
     ``recall``, ``f1``, and the sample ``indices`` of the detections.
@@ -873,7 +901,7 @@ def score_trace(trace: Trace, side: str, threshold: float, tolerance_mm: float,
     Example: ``score_trace(load_trace("data/follow_right_bard.csv"), "right", 150, 40)["f1"]``.
     """
     found = detect.detect_openings(trace.side_readings(side).tolist(), threshold, rearm)
-    truth = trace.true_openings(side)
+    truth = trace.true_openings(side, skip_initial=skip_initial)
     m = detect.match_openings(found, truth, tolerance_mm, trace.travel_mm().tolist())
     score = m.score
     return {"detected": len(found), "true": len(truth), "matched": len(m.matches),

@@ -79,8 +79,11 @@ def shipped_runs() -> list[LabelledRun]:
         trace = load_trace(path)
         if trace.meta.get("world") != PICK_WORLD or not trace.has_truth:
             continue
-        side = "left" if "left" in os.path.basename(path) else "right"
-        runs.append(trace.labelled_run(side))
+        side = trace.meta.get("side") or ("left" if "left" in os.path.basename(path)
+                                          else "right")
+        # the door a recording starts beside is left out, as in the fresh runs: it did not
+        # start in the run, and no detection can be at sample 0
+        runs.append(trace.labelled_run(side, skip_initial=True))
         runs[-1] = LabelledRun(runs[-1].readings, runs[-1].distance_mm, runs[-1].truth,
                                os.path.relpath(path, ROOT))
     return runs
