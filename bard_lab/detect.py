@@ -147,7 +147,8 @@ def detect_openings(
     """Indices at which an opening starts in one side sensor's readings (time order).
 
     ``threshold`` and ``rearm`` are in sensor counts; see the module docstring for the exact
-    rule. Raises TypeError/ValueError for non-numeric, non-finite or negative inputs.
+    rule. Raises TypeError for a value that is not a number (or readings that are not a
+    sequence) and ValueError for a NaN or infinite value or a negative threshold, naming it.
 
     Example:
         >>> detect_openings([300, 290, 280, 270], threshold=50)   # slow drift: nothing

@@ -718,18 +718,31 @@ def _lines(path: str | os.PathLike[str]) -> tuple[list[str], bool]:
 
 
 def read_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """Only the metadata of a trace file (quick: stops at the header line)."""
+    """Only the metadata of a trace file (quick: stops at the header line). Raises
+    :class:`TraceError` naming the line for a file that is not a trace or a bad metadata line.
+
+    Example: ``read_metadata("data/follow_right_bard.csv")["world"]`` -> ``"bard"``.
+    """
     meta: dict[str, Any] = {}
-    with open(path, encoding="utf-8") as f:
-        for number, line in enumerate(f, start=1):
-            line = line.rstrip("\r\n")
+    number = 0
+    with open(path, "rb") as f:
+        for number, raw in enumerate(f, start=1):
+            try:
+                line = raw.decode("utf-8").removeprefix("\ufeff").rstrip("\r\n")
+            except UnicodeDecodeError as exc:
+                raise TraceError(f"not a text (UTF-8) file: {exc.reason}", path=path,
+                                 line=number) from None
             if not line.startswith("#"):
+                if number == 1:
+                    _check_magic("", None, path)
                 break
             key, value = _parse_meta_line(line, number, path)
             if number == 1:
                 _check_magic(key, value, path)
             else:
                 meta[key] = value
+    if number == 0:
+        raise TraceError("the file is empty", path=path)
     return meta
 
 

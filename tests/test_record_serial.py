@@ -122,16 +122,20 @@ def test_recorder_on_the_virtual_khepera_writes_the_sim_format_without_truth(ser
     assert (trace.ambient > 0).all() and (trace.commanded[1:] == 3).all()
 
 
-def test_record_command_keeps_the_baud_given(server, tmp_path) -> None:
+def test_record_command_keeps_the_baud_and_calibration_given(server, tmp_path) -> None:
     srv, _ = server
     out = tmp_path / "baud.csv"
+    cal = tmp_path / "cal.json"
+    cal.write_text('{"sensor": 5, "gap_mm": [5, 10, 20], "counts": [1000, 640, 180]}')
     done = subprocess.run(
         [sys.executable, "-m", "bard_lab.cli", "record", "--robot", srv.connect_string,
          "--behavior", "manual", "--seconds", "0.3", "--baud", "38400", "--quiet",
-         "--out", str(out)], capture_output=True, timeout=60)
+         "--calibration", str(cal), "--out", str(out)], capture_output=True, timeout=60)
     assert done.returncode == 0, done.stderr.decode()
     trace = load_trace(out)
     assert trace.meta["baud"] == 38400 and "--baud 38400" in trace.meta["command"]
+    assert trace.meta["calibration"] == {"sensor": 5, "gap_mm": [5, 10, 20],
+                                         "counts": [1000, 640, 180]}
     assert trace.meta["behavior"] == "manual" and not trace.has_truth
 
 

@@ -230,3 +230,22 @@ def test_the_door_a_recording_starts_at_is_not_a_miss() -> None:
     # counted anyway, it is a miss whatever the threshold: no detection can be at sample 0
     old = score_trace(trace, "right", threshold=100, tolerance_mm=10, skip_initial=False)
     assert (old["true"], old["matched"], old["recall"]) == (2, 1, 0.5)
+
+
+# ---- read_metadata ------------------------------------------------------------------------------
+def test_read_metadata_checks_what_it_reads(sim_trace, tmp_path) -> None:
+    from bard_lab.traces import read_metadata
+
+    path, _ = sim_trace
+    assert read_metadata(path) == load_trace(path).meta
+    bad = tmp_path / "bad.csv"
+    for content, message in [
+        (b"", r"the file is empty"),
+        (b"t_s,prox0\n1,2\n", r"line 1: not a BARD Lab trace"),
+        (b"# bard-trace: 7\n", r"line 1: trace format version 7 is not supported"),
+        (b'# bard-trace: 1\n# robot: "x"\n# world: bard\n', r"line 3: the value of 'world'"),
+        (b'# bard-trace: 1\n# robot: "\xff"\n', r"line 2: not a text \(UTF-8\) file"),
+    ]:
+        bad.write_bytes(content)
+        with pytest.raises(TraceError, match=message):
+            read_metadata(bad)
