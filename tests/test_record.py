@@ -261,3 +261,49 @@ def test_recording_does_not_change_the_run(tmp_path: Path) -> None:
     trace = load_trace(tmp_path / "r.csv")
     assert len(trace) == len(run.samples)
     assert trace.proximity.tolist() == [list(s.proximity) for s in run.samples]
+
+
+def test_progress_display_is_throttled_and_ends_on_the_final_state(capsys) -> None:
+    from bard_lab.commands.record import _Progress
+
+    progress = _Progress(seconds=2.0, side_sensor=0, quiet=False)
+    for k in range(101):  # 0 .. 10 s: the recording runs on past --seconds (a corner turn)
+        progress.update(0.1 * k, {"prox0": k, "beside_left": "wall"})
+    progress.done()
+    lines = capsys.readouterr().err.splitlines()
+    # not a terminal: a line about every second, then the final state once
+    assert 9 <= len(lines) <= 12, lines
+    assert lines[0].startswith("[" + " " * 20 + "]") and " 1 samples " in lines[0]
+    assert lines[-1] == "[####################]   10.0/2 s  101 samples  prox0= 100  beside: wall"
+    quiet = _Progress(seconds=2.0, side_sensor=5, quiet=True)
+    quiet.update(0.0, {"prox5": 3})
+    quiet.done()
+    assert capsys.readouterr().err == ""
+
+
+@pytest.mark.parametrize("attempt", range(3))
+def test_ctrl_c_while_pushing_against_a_wall(tmp_path: Path, attempt: int) -> None:
+    # the robot drives into the block wall and keeps pushing: the physics engine's contact
+    # callbacks run all the time, where a Ctrl-C used to be swallowed
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "push.csv"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "bard_lab.cli", "record", "--behavior", "manual", "--speed",
+         "6", "6", "--pose", "620", "679", "-90", "--seconds", "1e7", "--quiet",
+         "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 30
+    contact = False
+    while time.monotonic() < deadline and not contact:
+        time.sleep(0.05)
+        if out.exists():
+            contact = any(line.endswith(",1") for line in out.read_text().splitlines()[-5:])
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert contact, "the robot never touched the wall"
+    assert proc.returncode == 130, err.decode()
+    trace = load_trace(out)
+    assert trace.end["status"] == "interrupted" and trace["contact"][-1] == 1

@@ -215,8 +215,10 @@ class _Progress:
         self._row = row
         if self.quiet:
             return
+        # a terminal redraws one line in place; a log gets about ten lines (and the final
+        # state from done(), also when a corner turn runs on past --seconds)
         step = 0.2 if self.tty else max(self.seconds / 10, 1.0)
-        if t_s - self._last_shown < step and t_s < self.seconds:
+        if self._shown_samples and t_s - self._last_shown < step:
             return
         self._show()
 
