@@ -249,3 +249,18 @@ def test_read_metadata_checks_what_it_reads(sim_trace, tmp_path) -> None:
         bad.write_bytes(content)
         with pytest.raises(TraceError, match=message):
             read_metadata(bad)
+
+
+@pytest.mark.parametrize("samples", [0, 1])
+def test_recordings_of_no_sample_and_of_one_sample(tmp_path, samples: int) -> None:
+    path = tmp_path / f"{samples}.csv"
+    with bard_lab.connect("sim", seed=0, start=(101, "cw")) as robot:
+        with Recorder(robot, path) as rec:
+            for _ in range(samples):
+                rec.robot.proximity()
+    trace = load_trace(path)
+    assert len(trace) == samples and trace.complete and trace.end["samples"] == samples
+    assert trace.proximity.shape == (samples, 8) and trace.has_truth
+    assert trace.travel_mm().tolist() == [0.0] * samples
+    got = score_trace(trace, "right", threshold=100, tolerance_mm=40)
+    assert (got["detected"], got["true"], got["f1"]) == (0, 0, 1.0)
