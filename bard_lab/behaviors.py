@@ -51,6 +51,7 @@ __all__ = [
     "find_wall",
     "follow_block",
     "follow_wall",
+    "odometry_heading_deg",
     "opposite",
     "side_sensors",
     "turn_around",
@@ -58,6 +59,8 @@ __all__ = [
 ]
 
 SIDES = ("left", "right")
+#: The wall-following rules (see :class:`WallFollower`).
+RULES = ("heading", "paper", "bang_bang")
 #: Why :func:`follow_wall` can stop (besides a time or distance limit).
 STOP_REASONS = frozenset({"opening", "wall_back", "wall_ahead"})
 
@@ -76,7 +79,24 @@ class WallFollowParams:
     - ``cruise_speed_units``: forward speed of both wheels when going straight.
     - ``turn_delta_units``: largest wheel-speed difference of a steering turn.
 
-    Wall following, ``rule="paper"`` (the default; see :class:`WallFollower`):
+    Wall following, ``rule="heading"`` (the default; see :class:`WallFollower`): the paper's
+    too-close/too-far idea, steering to a heading measured by the wheel encoders:
+
+    - ``deg_per_count`` / ``max_angle_deg``: how far from the wall's direction to aim, per
+      count the side reading is above the set-point (away) or below it (towards), at most
+      this; saturated, or the 45 degree sensor above ``diag_too_close_counts``: fully away.
+    - ``units_per_deg``: wheel-speed difference per degree of heading error (at most
+      ``turn_delta_units``).
+    - ``learn_mm``: the wall's direction is the robot's mean heading over about this much
+      following (re-learnt all the time).
+    - ``drift_learn_mm``: the encoders' heading turns by a steady amount per mm (the wheels
+      are not quite equal); that drift is learnt as the rate the wall's direction keeps moving
+      at, over a few times this distance, carried on across openings and corners, and handed
+      from follower to follower (``drift_deg_per_mm``).
+    - ``seek_angle_deg``: looking for the wall (a new follower, or after a corner), aim this
+      much towards it; across an opening it holds the wall's direction.
+
+    Wall following, ``rule="paper"`` (readings only, no encoders):
 
     - ``too_close_counts`` / ``too_far_counts``: the paper's limits on the side (90 degree)
       reading. The robot keeps the reading at the set-point, the middle of the two (or
@@ -153,7 +173,13 @@ class WallFollowParams:
     # wall following
     cruise_speed_units: int = 10
     turn_delta_units: int = 3
-    rule: str = "paper"
+    rule: str = "heading"
+    deg_per_count: float = 0.016
+    max_angle_deg: float = 8.0
+    units_per_deg: float = 0.5
+    learn_mm: float = 60.0
+    drift_learn_mm: float = 150.0
+    seek_angle_deg: float = 8.0
     set_point_counts: float | None = None
     kp_units_per_count: float = 0.004
     kp_max_units: float = 0.6
@@ -222,6 +248,8 @@ class WallFollowParams:
         if not 0 < self.move_speed_units <= khepera.MAX_SPEED_UNITS:
             raise ValueError(f"move_speed_units must be 1..{khepera.MAX_SPEED_UNITS}, "
                              f"got {self.move_speed_units}")
+        if self.rule not in RULES:
+            raise ValueError(f"rule must be one of {RULES}, got {self.rule!r}")
         if self.too_far_counts >= self.too_close_counts:
             raise ValueError(
                 f"too_far_counts ({self.too_far_counts}) must be below too_close_counts "
@@ -230,13 +258,16 @@ class WallFollowParams:
         for name in (
             "opening_threshold_counts", "period_s", "corner_advance_mm", "reacquire_max_mm",
             "door_max_gap_mm", "door_centre_mm", "enter_max_mm", "find_step_mm",
-            "find_step_growth_mm", "align_step_deg", "find_turn_deg",
+            "find_step_growth_mm", "align_step_deg", "find_turn_deg", "deg_per_count",
+            "max_angle_deg", "units_per_deg", "seek_angle_deg",
         ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(value):
                 raise TypeError(f"{name} must be a finite number, got {value!r}")
             if value < 0:
                 raise ValueError(f"{name} must be >= 0, got {value!r}")
+        if not (isinstance(self.learn_mm, Real) and self.learn_mm > 0):
+            raise ValueError(f"learn_mm must be a number > 0, got {self.learn_mm!r}")
         if self.align_step_deg <= 0:
             raise ValueError("align_step_deg must be > 0")
         if self.find_max_steps < 1:
@@ -300,11 +331,25 @@ def _check_readings(readings: Sequence[object]) -> list[int]:
 class WallFollower:
     """The wall follower as a controller: ``step(readings) -> (left, right)`` speeds.
 
-    Feed it the 8 proximity readings of each control step and send the speeds it returns; it
-    runs the opening detector (:class:`~bard_lab.detect.OpeningDetector`) on the side sensor
-    as it goes, so it fits inside anyone's control loop.
+    Feed it the 8 proximity readings of each control step (and, for the default rule, the
+    wheel encoder counts) and send the speeds it returns; it runs the opening detector
+    (:class:`~bard_lab.detect.OpeningDetector`) on the side sensor as it goes, so it fits inside
+    anyone's control loop.
 
-    The rule, ``rule="paper"``: McClarigan & Harlan's, made graded. A steering turn (a
+    The default rule, ``rule="heading"``: the paper's too-close limit and drift idea, with the
+    robot's angle to the wall taken from its wheel encoders instead of from how the side
+    reading changes (the reading rises steeply close to the wall and saturates, so its changes
+    are a poor measure of the angle). The encoders give a heading (odometry); the wall's
+    direction in it is learnt as the mean heading over the last ``learn_mm`` of following
+    (``wall_heading_deg``; a new follower takes its heading at the first step, or the one it is
+    given). The robot aims off the wall's direction in proportion to the side reading's error
+    (``deg_per_count`` per count above the set-point: away; below: towards; at most
+    ``max_angle_deg``; fully away when saturated or the nose closes in), and steers to that aim
+    (``units_per_deg``). Across an opening it holds the wall's direction, so it meets a door's
+    far side square; seeking, it aims ``seek_angle_deg`` towards the wall.
+
+    The readings-only rule, ``rule="paper"``: McClarigan & Harlan's, made graded. A steering
+    turn (a
     wheel-speed difference, positive away from the wall) is the sum of
 
     - a *too-close* term: ``kp_units_per_count * (side - set_point)`` (the set-point is the
@@ -331,25 +376,59 @@ class WallFollower:
     - ``action``: ``"straight"``, ``"away"`` or ``"towards"``;
     - ``detector``: the opening detector (its ``detections`` are step indices).
 
-    Example:
+    Example (the heading rule; wheel counts are (left, right) encoder pulses):
         >>> f = WallFollower("right")
+        >>> f.step([0, 0, 0, 0, 0, 845, 0, 0], (0, 0))        # wall at the set-point: on
+        (10, 10)
+        >>> f.step([0, 0, 0, 0, 0, 1023, 0, 0], (125, 125))   # saturated: aim 8 deg away
+        (9, 12)
+        >>> f.step([0, 0, 0, 0, 0, 1023, 0, 0], (240, 260))   # turning away (ccw) now
+        (9, 12)
+        >>> f.step([0, 0, 0, 0, 0, 40, 0, 0], (350, 390)), f.opening, f.state   # a door
+        ((11, 9), True, 'opening')
+        >>> round(f.heading_deg, 1), round(f.wall_heading_deg, 1)   # back to the wall's way
+        (3.5, 0.3)
+
+    and the readings-only rule:
+        >>> from dataclasses import replace
+        >>> f = WallFollower("right", replace(WallFollowParams(), rule="paper"))
         >>> f.step([0, 0, 0, 0, 0, 850, 0, 0])     # wall at the set-point: straight on
         (10, 10)
         >>> f.step([0, 0, 0, 0, 0, 990, 0, 0])     # too close (and closing): turn away
         (10, 11)
-        >>> f.step([0, 0, 0, 0, 0, 40, 0, 0]), f.opening, f.state   # a door
-        ((10, 10), True, 'opening')
     """
 
-    def __init__(self, side: str, params: WallFollowParams | None = None) -> None:
+    def __init__(self, side: str, params: WallFollowParams | None = None,
+                 wall_heading_deg: float | None = None,
+                 drift_deg_per_mm: float = 0.0) -> None:
         self.side = _side(side)
         self.params = params if params is not None else WallFollowParams()
         self.sensor, self.diag_sensor = side_sensors(self.side)
+        if wall_heading_deg is not None and not (
+                isinstance(wall_heading_deg, Real) and math.isfinite(wall_heading_deg)):
+            raise TypeError(f"wall_heading_deg must be a finite number, got {wall_heading_deg!r}")
+        if not (isinstance(drift_deg_per_mm, Real) and math.isfinite(drift_deg_per_mm)):
+            raise TypeError(f"drift_deg_per_mm must be a finite number, got {drift_deg_per_mm!r}")
+        self._initial_wall_deg = wall_heading_deg
+        self._initial_drift = float(drift_deg_per_mm)
         self.reset()
+
+    @property
+    def away_sign(self) -> int:
+        """+1 if turning away from the wall is counter-clockwise (wall on the right), else -1."""
+        return 1 if self.side == "right" else -1
 
     def reset(self) -> None:
         """Back to the start: seeking the wall, detector armed, no steps taken."""
         p = self.params
+        #: the wall's direction, odometry degrees counter-clockwise (heading rule); None until
+        #: the first step (or as given)
+        self.wall_heading_deg: float | None = self._initial_wall_deg
+        #: the robot's odometry heading at the last step (heading rule), degrees
+        self.heading_deg: float | None = None
+        #: how fast the encoders' heading drifts from the true one, degrees per mm (learnt)
+        self.drift_deg_per_mm = self._initial_drift
+        self._odometer_mm: float | None = None
         self.detector = OpeningDetector(p.opening_threshold_counts, p.rearm_counts)
         self.state = "seeking"
         self.opening = False
@@ -372,10 +451,18 @@ class WallFollower:
         self._last_side: float | None = None
         self._turn_run = 0
 
-    def step(self, readings: Sequence[int]) -> tuple[int, int]:
-        """One control step: the 8 proximity readings in, the (left, right) speeds out."""
+    def step(self, readings: Sequence[int],
+             wheel_counts: Sequence[int] | None = None) -> tuple[int, int]:
+        """One control step: the 8 proximity readings (and, for ``rule="heading"``, the
+        (left, right) wheel encoder counts) in, the (left, right) speeds out."""
         values = _check_readings(readings)
         p = self.params
+        ds_mm = 0.0
+        if p.rule == "heading":
+            if wheel_counts is None:
+                raise ValueError("rule='heading' steers by the wheel encoders: pass "
+                                 "step(readings, robot.wheel_counts())")
+            ds_mm = self._odometry(wheel_counts)
         side = values[self.sensor]
         self.steps += 1
         self.opening = self.detector.update(side)
@@ -401,6 +488,9 @@ class WallFollower:
                 self.state = "following"
                 self.wall_back = True
                 self.false_openings += 1
+                # the wall was there: if it ends now, with the reading sliding down in
+                # small steps, that is an opening (``slide_counts``)
+                self._seen_high = True
         if not (self.opening or self.wall_back) and (
                 (self.state == "seeking" and side >= p.wall_back_counts) or (
                 self.state == "opening" and side >= p.wall_back_counts
@@ -414,7 +504,9 @@ class WallFollower:
             self._recover = p.recover_steps
         self.wall_ahead = _front(values) >= p.wall_ahead_counts
         diag = values[self.diag_sensor]
-        if self.state == "following":
+        if p.rule == "heading":
+            turn = self._heading_turn(side, diag, ds_mm)
+        elif self.state == "following":
             turn = self._follow(side, diag)
             self._history = [*self._history[-p.drift_steps:], float(side)]
             self._turns = [*self._turns[-p.hold_steps + 1:], turn] if p.hold_steps else []
@@ -426,13 +518,64 @@ class WallFollower:
             self._history = []
             # seeking: bend gently towards the wall side
             turn = -p.seek_turn_units if self.state == "seeking" else 0
-        if self.state != "following" and diag > p.diag_too_close_counts:
+        if (self.state != "following" and diag > p.diag_too_close_counts
+                and p.rule != "heading"):
             # the nose is closing in on something on the wall side (a door's far jamb):
             # turn away whatever the state
             turn = round(p.nose_turn_units)
         self.action = "away" if turn > 0 else "towards" if turn < 0 else "straight"
         self._last_side = side
         return self._speeds(turn)
+
+    def _odometry(self, wheel_counts: Sequence[int]) -> float:
+        """Update the odometry heading from the encoder counts; return the mm travelled since
+        the last step."""
+        try:
+            left, right = wheel_counts
+        except (TypeError, ValueError):
+            raise TypeError(
+                f"wheel_counts must be (left, right) pulses, got {wheel_counts!r}") from None
+        for name, v in (("left", left), ("right", right)):
+            if isinstance(v, bool) or not isinstance(v, Real) or not math.isfinite(v):
+                raise TypeError(f"wheel_counts {name} must be a number of pulses, got {v!r}")
+        self.heading_deg = odometry_heading_deg((left, right))
+        odometer = (left + right) / 2 * khepera.MM_PER_PULSE
+        ds_mm = 0.0 if self._odometer_mm is None else abs(odometer - self._odometer_mm)
+        self._odometer_mm = odometer
+        if self.wall_heading_deg is None:
+            self.wall_heading_deg = self.heading_deg  # a new follower: parallel to the wall
+        return ds_mm
+
+    def _heading_turn(self, side: float, diag: float, ds_mm: float) -> int:
+        """The heading rule: the aim off the wall's direction (degrees, positive away from the
+        wall) for this state, then the turn that steers to it."""
+        p = self.params
+        assert self.heading_deg is not None and self.wall_heading_deg is not None
+        # the encoders' heading drifts steadily (unequal wheels): so does the wall's direction
+        self.wall_heading_deg += self.drift_deg_per_mm * ds_mm
+        if self.state == "following":
+            if side >= p.saturated_counts or diag > p.diag_too_close_counts:
+                aim = p.max_angle_deg
+            else:
+                aim = max(-p.max_angle_deg,
+                          min(p.max_angle_deg, p.deg_per_count * (side - p.set_point)))
+            # learn the wall's direction as the mean heading over about learn_mm of following,
+            # and the encoders' drift as the rate that direction keeps moving at (an
+            # alpha-beta tracker, in mm travelled)
+            error = (self.heading_deg - self.wall_heading_deg + 180.0) % 360.0 - 180.0
+            self.wall_heading_deg += error * min(1.0, ds_mm / p.learn_mm)
+            self.drift_deg_per_mm += error * ds_mm / p.drift_learn_mm ** 2
+        elif self.state == "opening":
+            aim = p.max_angle_deg if diag > p.diag_too_close_counts else 0.0
+        else:
+            aim = p.max_angle_deg if diag > p.diag_too_close_counts else -p.seek_angle_deg
+        away_deg = self.away_sign * (
+            (self.heading_deg - self.wall_heading_deg + 180.0) % 360.0 - 180.0)
+        u = max(-p.turn_delta_units, min(p.turn_delta_units, p.units_per_deg * (aim - away_deg)))
+        self._carry_turn += u
+        turn = round(self._carry_turn)
+        self._carry_turn -= turn
+        return turn
 
     def _hold(self) -> int:
         """Hold the course: the mean turn of the last ``hold_steps`` steps of following (what
@@ -633,7 +776,7 @@ def follow_wall(
             prox = _read_proximity(robot, p.reads_per_step)
             counts = tuple(robot.wheel_counts())
             distance = _distance(start_counts, counts)  # type: ignore[arg-type]
-            speeds = follower.step(prox)
+            speeds = follower.step(prox, counts)
             sample = FollowSample(t, prox, counts, distance, speeds,  # type: ignore[arg-type]
                                   follower.state, follower.opening)
             samples.append(sample)
@@ -738,6 +881,25 @@ def _spin(robot: Robot, towards: str, degrees: float, speed: int) -> None:
         robot.turn_left(degrees, speed)
 
 
+def odometry_heading_deg(wheel_counts: Sequence[int]) -> float:
+    """The robot's heading from its (left, right) encoder counts, degrees counter-clockwise
+    from where the counts were 0 (they drift: the wheels are not quite equal).
+
+    Example: ``odometry_heading_deg((0, 0)) == 0.0``; ``odometry_heading_deg((-100, 100))``
+    is about 17.3 (the right wheel 16 mm ahead of the left on a 53 mm wheel base)."""
+    left, right = wheel_counts
+    return math.degrees((right - left) * khepera.MM_PER_PULSE / khepera.WHEEL_BASE_MM)
+
+
+def _spin_to(robot: Robot, heading_deg: float, speed: int) -> None:
+    """Spin on the spot to the odometry heading ``heading_deg`` (the shorter way)."""
+    turn = (heading_deg - odometry_heading_deg(robot.wheel_counts()) + 180.0) % 360.0 - 180.0
+    if turn > 0:
+        robot.turn_left(turn, speed)
+    elif turn < 0:
+        robot.turn_right(-turn, speed)
+
+
 def turn_corner(
     robot: Robot,
     side: str,
@@ -746,6 +908,7 @@ def turn_corner(
     params: WallFollowParams | None = None,
     on_step: Callable[[FollowSample], object] | None = None,
     heading_error_deg: float = 0.0,
+    follower: WallFollower | None = None,
 ) -> CornerResult:
     """Take a corner of the wall on ``side`` and pick up the next wall on the same side.
 
@@ -756,6 +919,12 @@ def turn_corner(
     ``inside_stop_counts`` (it may already), then turn ``corner_turn_deg`` away from the wall
     side; the wall that was ahead is now beside the robot.
 
+    With ``follower`` (the heading rule's follower of the wall just left), the spin goes by the
+    encoders to the new wall's direction, 90 degrees from the old one's
+    (``follower.wall_heading_deg``), which also takes out the robot's angle to the old wall,
+    and the new follower starts from that direction; otherwise it spins ``corner_turn_deg``
+    plus ``heading_error_deg``.
+
     Example:
         >>> r = turn_corner(robot, "right", "outside", travelled_mm=12)   # doctest: +SKIP
         >>> r.found_wall                                                  # doctest: +SKIP
@@ -765,6 +934,14 @@ def turn_corner(
     p = params if params is not None else WallFollowParams()
     if kind not in ("outside", "inside"):
         raise ValueError(f"corner kind must be 'outside' or 'inside', got {kind!r}")
+    if follower is not None and follower.side != side:
+        raise ValueError(f"follower follows the {follower.side} wall, not the {side}")
+    old_wall = follower.wall_heading_deg if follower is not None else None
+    new_wall: float | None = None
+    if old_wall is not None:
+        # outside: turn towards the wall side (clockwise for a right-hand wall)
+        sign = -1 if (kind == "outside") == (side == "right") else 1
+        new_wall = old_wall + sign * 90.0
     if kind == "outside":
         ahead = p.corner_advance_mm - float(travelled_mm)
         if ahead != 0:
@@ -772,16 +949,24 @@ def turn_corner(
                 robot.move_forward(ahead, p.move_speed_units)  # backwards if it went too far
             except MotionTimeout:
                 pass  # blocked (a wall behind or ahead): turn from where it is
-        _spin(robot, side, p.corner_turn_deg + heading_error_deg, p.move_speed_units)
+        if new_wall is None:
+            _spin(robot, side, p.corner_turn_deg + heading_error_deg, p.move_speed_units)
     else:
         prox = robot.proximity()
         if _front(prox) < p.inside_stop_counts:
             follow_wall(robot, side, until={"wall_ahead"}, max_mm=p.reacquire_max_mm,
                         max_s=30.0, params=replace(p, wall_ahead_counts=p.inside_stop_counts),
                         on_step=on_step)
-        _spin(robot, opposite(side), p.corner_turn_deg - heading_error_deg, p.move_speed_units)
+        if new_wall is None:
+            _spin(robot, opposite(side), p.corner_turn_deg - heading_error_deg,
+                  p.move_speed_units)
+    if new_wall is not None:
+        _spin_to(robot, new_wall, p.move_speed_units)
     result = follow_wall(robot, side, until={"wall_back"}, max_mm=p.reacquire_max_mm,
-                         max_s=60.0, params=p, on_step=on_step)
+                         max_s=60.0, on_step=on_step,
+                         follower=WallFollower(
+                             side, p, wall_heading_deg=new_wall,
+                             drift_deg_per_mm=follower.drift_deg_per_mm if follower else 0.0))
     return CornerResult(kind, result.reason == "wall_back", result.distance_mm, result.follower)
 
 
@@ -868,10 +1053,12 @@ def follow_block(
                 if cross.kind == "door":
                     follower = cross.follower
                     continue
-                corner = turn_corner(robot, side, "outside", cross.gap_mm, p, on_step=log)
+                corner = turn_corner(robot, side, "outside", cross.gap_mm, p, on_step=log,
+                                     follower=cross.follower)
             elif r.reason == "wall_ahead":
                 places.append(PlaceEvent("inside_corner", robot.time, odometer(), 0.0))
-                corner = turn_corner(robot, side, "inside", 0.0, p, on_step=log)
+                corner = turn_corner(robot, side, "inside", 0.0, p, on_step=log,
+                                     follower=r.follower)
             else:
                 break
             if not corner.found_wall:

@@ -27,6 +27,8 @@ from bard_lab.detect import detect_openings
 from bard_lab.sim.world import World
 
 P = WallFollowParams()
+#: the readings-only rule, for the tests of the rule on hand-made readings
+PAPER = replace(P, rule="paper")
 
 
 def readings(side: str, value: int, diag: int = 0, front: int = 0) -> list[int]:
@@ -38,6 +40,23 @@ def readings(side: str, value: int, diag: int = 0, front: int = 0) -> list[int]:
 
 
 # ---- the rule, without a robot -------------------------------------------------------------
+class Straight:
+    """Feeds a follower readings as if the robot drove straight on, 10 mm a step (the wheel
+    counts the heading rule needs; the readings-only rules get none)."""
+
+    def __init__(self, follower: WallFollower, pulses_per_step: int = 125) -> None:
+        self.f, self.n, self.pulses = follower, 0, pulses_per_step
+
+    def __call__(self, readings):
+        self.n += 1
+        if self.f.params.rule != "heading":
+            return self.f.step(readings)
+        return self.f.step(readings, (self.n * self.pulses, self.n * self.pulses))
+
+
+BOTH = pytest.mark.parametrize("params", [P, PAPER], ids=["heading", "paper"])
+
+
 def ccw_turn(speeds):
     """Wheel-speed difference right - left: positive turns counter-clockwise."""
     return speeds[1] - speeds[0]
@@ -62,13 +81,13 @@ def test_set_point_is_the_middle_of_the_limits_unless_given():
 
 
 def test_paper_rule_turns_away_when_close_and_back_when_drifting():
-    f = WallFollower("right")
+    f = WallFollower("right", PAPER)
     f.step(readings("right", P.set_point))
     f.step(readings("right", P.set_point + 250))   # closer and closing
     assert f.action == "away" and ccw_turn(f._speeds(1)) > 0  # away from a right wall = ccw
     falling = (450, 420, 390, 360, 330, 300, 270)            # falling slowly: drifting off
     for side, sign in (("right", -1), ("left", 1)):          # towards a left wall = ccw
-        f = WallFollower(side)
+        f = WallFollower(side, PAPER)
         turns = [ccw_turn(f.step(readings(side, v))) for v in falling]
         assert f.state == "following" and not f.detector.detections
         assert sum(turns) * sign > 0 and all(t * sign >= 0 for t in turns)
@@ -85,29 +104,113 @@ def test_bang_bang_rule_uses_the_limits():
     assert ccw_turn(f.step(readings("right", P.too_far_counts - 1))) == -d
 
 
-def test_speeds_stay_in_range_and_whole_units():
+def counts_for(heading_deg: float, odometer_mm: float) -> tuple[int, int]:
+    """(left, right) encoder counts of a robot at this odometry heading and odometer."""
+    import math
+
+    diff = math.radians(heading_deg) * khepera.WHEEL_BASE_MM / khepera.MM_PER_PULSE
+    mean = odometer_mm / khepera.MM_PER_PULSE
+    return round(mean - diff / 2), round(mean + diff / 2)
+
+
+def test_heading_rule_needs_the_wheel_counts():
+    with pytest.raises(ValueError, match="wheel encoders"):
+        WallFollower("right").step(readings("right", 800))
+    with pytest.raises(TypeError, match="wheel_counts"):
+        WallFollower("right").step(readings("right", 800), (1, 2, 3))
+    with pytest.raises(TypeError, match="wheel_counts left"):
+        WallFollower("right").step(readings("right", 800), ("a", 2))
+    with pytest.raises(TypeError, match="wall_heading_deg"):
+        WallFollower("right", wall_heading_deg=float("nan"))
+    with pytest.raises(ValueError, match="rule"):
+        replace(P, rule="wiggle")
+
+
+def test_heading_rule_is_mirrored():
+    """Left follower with mirrored encoder counts does what the right one does, wheels
+    swapped."""
+    right, left = WallFollower("right"), WallFollower("left")
+    values = [845, 900, 1023, 1023, 950, 800, 700, 600, 640, 20, 0, 0, 300, 700]
+    heading = 0.0
+    for i, v in enumerate(values):
+        c = counts_for(heading, 10.0 * i)
+        r = right.step(readings("right", v), c)
+        lft = left.step(readings("left", v), (c[1], c[0]))
+        assert lft == (r[1], r[0])
+        heading += (r[1] - r[0]) * 0.5   # some turning, so the heading term is exercised
+
+
+def test_heading_rule_aims_by_the_side_reading():
+    c = P.cruise_speed_units
+    for side, away in (("right", 1), ("left", -1)):   # away from a right wall: ccw
+        f = WallFollower(side)
+        assert f.step(readings(side, round(P.set_point)), (0, 0)) == (c, c)
+        # saturated: aim max_angle_deg away; still pointing along the wall, so turn away hard
+        speeds = f.step(readings(side, 1023), (125, 125))
+        assert ccw_turn(speeds) * away == P.turn_delta_units
+        f = WallFollower(side)
+        f.step(readings(side, 500), (0, 0))
+        f.step(readings(side, 480), (125, 125))   # far, below the set-point: towards
+        assert f.action == "towards"
+
+
+def test_heading_rule_holds_the_walls_direction_across_an_opening():
+    f = WallFollower("right")
+    for i in range(10):          # along the wall (odometry heading 0) at the set-point
+        f.step(readings("right", 845), counts_for(0.0, 10.0 * i))
+    assert abs(f.wall_heading_deg) < 1e-9
+    f.step(readings("right", 20), counts_for(0.0, 100.0))
+    assert f.state == "opening"
+    # across the opening the robot has turned 5 degrees away (ccw): it turns back (cw)
+    speeds = f.step(readings("right", 0), counts_for(5.0, 110.0))
+    assert f.state == "opening" and ccw_turn(speeds) < 0
+    # ... and goes straight on when it points along the wall again
+    for i in range(3):
+        speeds = f.step(readings("right", 0), counts_for(0.0, 120.0 + 10 * i))
+    assert speeds == (P.cruise_speed_units,) * 2
+
+
+def test_heading_rule_learns_the_encoders_drift():
+    """The robot runs straight along the wall (reading steady at the set-point) while its
+    unequal wheels make the encoder heading turn 0.03 degrees per mm: the follower learns that
+    rate, and then goes on straight instead of chasing the drift."""
+    rate = 0.03
+    f = WallFollower("right")
+    turns = []
+    for i in range(400):          # 4 m, 10 mm a step
+        speeds = f.step(readings("right", 845), counts_for(rate * 10.0 * i, 10.0 * i))
+        turns.append(ccw_turn(speeds))
+    assert f.drift_deg_per_mm == pytest.approx(rate, rel=0.05)
+    assert turns[-50:] == [0] * 50
+    # handed on to the next follower (after a corner), it needs no learning there
+    g = WallFollower("right", wall_heading_deg=90.0, drift_deg_per_mm=f.drift_deg_per_mm)
+    assert g.drift_deg_per_mm == f.drift_deg_per_mm and g.wall_heading_deg == 90.0
+
+
+@BOTH
+def test_speeds_stay_in_range_and_whole_units(params):
     import random
 
     rng = random.Random(2)
     for side in ("left", "right"):
-        f = WallFollower(side)
+        step = Straight(WallFollower(side, params))
         for _ in range(500):
             r = [rng.randint(0, 1023) for _ in range(8)]
-            left, right = f.step(r)
+            left, right = step(r)
             assert isinstance(left, int) and isinstance(right, int)
             assert abs(left - P.cruise_speed_units) + abs(right - P.cruise_speed_units) <= (
                 P.turn_delta_units)
 
 
 def test_diagonal_sensor_turns_away_too():
-    f = WallFollower("right")
+    f = WallFollower("right", PAPER)
     f.step(readings("right", 450))
     f.step(readings("right", 450, diag=P.diag_too_close_counts + 1))
     assert f.action == "away"
 
 
 def test_follower_holds_course_through_an_opening_and_reports_wall_back():
-    f = WallFollower("right")
+    f = WallFollower("right", PAPER)
     below = P.wall_back_counts - 10  # rises, but not to wall_back_counts
     seq = [700, 710, 40, 0, below, 0, 0, 120, 400, 450]
     events = []
@@ -125,11 +228,13 @@ def test_follower_holds_course_through_an_opening_and_reports_wall_back():
     assert f.detector.detections == detect_openings(seq, P.opening_threshold_counts)
 
 
-def test_a_drop_that_does_not_go_low_is_not_an_opening_for_the_follower():
-    f = WallFollower("right")
+@BOTH
+def test_a_drop_that_does_not_go_low_is_not_an_opening_for_the_follower(params):
+    f = WallFollower("right", params)
+    step = Straight(f)
     states = []
     for v in [850, 860, 550, 540, 530, 600]:   # a drop of 310 (detected), then it stays high
-        f.step(readings("right", v))
+        step(readings("right", v))
         states.append((f.state, f.opening, f.wall_back))
     assert states[2] == ("opening", True, False)
     assert states[3][0] == "opening"
@@ -137,30 +242,48 @@ def test_a_drop_that_does_not_go_low_is_not_an_opening_for_the_follower():
     assert f.detector.detections == [2]        # the detector keeps its exact definition
 
 
-def test_a_slide_below_slide_counts_is_an_opening_too():
+@BOTH
+def test_a_slide_below_slide_counts_is_an_opening_too(params):
     """The wall ends while the robot heads away: the reading slides down in steps below the
     detector's threshold; once below slide_counts the follower calls it an opening anyway."""
-    f = WallFollower("right")
+    f = WallFollower("right", params)
+    step = Straight(f)
     seq = [850, 840, 700, 560, 420, 300, 180, 90, 20]
     events = []
     for v in seq:
-        f.step(readings("right", v))
+        step(readings("right", v))
         events.append((f.opening, f.slid, f.state))
     assert events[7] == (True, True, "opening")
     assert not any(e[0] for e in events[:7]) and not events[8][0]
     assert f.detector.detections == [] == detect_openings(seq, P.opening_threshold_counts)
     # a wall that was never seen high (a far wall just picked up) does not slide
-    g = WallFollower("right")
+    g = WallFollower("right", params)
+    step = Straight(g)
     for v in [80, 120, 90, 60, 40]:
-        g.step(readings("right", v))
+        step(readings("right", v))
         assert not g.opening
     # and the rule can be switched off
-    h = WallFollower("right", replace(P, slide_counts=None))
-    assert not any(h.step(readings("right", v)) and h.opening for v in seq)
+    h = WallFollower("right", replace(params, slide_counts=None))
+    step = Straight(h)
+    assert not any(step(readings("right", v)) and h.opening for v in seq)
+
+
+def test_after_a_false_opening_a_slide_still_counts():
+    """A drop that did not go low (a false opening) followed by the wall ending in small
+    steps: the slide is an opening (the wall was there just before)."""
+    f = WallFollower("right")
+    step = Straight(f)
+    seq = [1000, 1010, 730, 650, 560, 384, 179, 28, 5]
+    hits = []
+    for v in seq:
+        step(readings("right", v))
+        hits.append((f.opening, f.slid))
+    assert f.false_openings == 1
+    assert hits.index((True, True)) == 7
 
 
 def test_new_follower_seeks_before_following():
-    f = WallFollower("left")
+    f = WallFollower("left", PAPER)
     c = P.cruise_speed_units
     for _ in range(5):  # a gentle bend towards the (left) wall side: the right wheel faster
         assert f.step(readings("left", 0)) == (c, c + P.seek_turn_units)
@@ -169,24 +292,28 @@ def test_new_follower_seeks_before_following():
     assert f.state == "following" and f.wall_back
 
 
-def test_wall_ahead_flag():
-    f = WallFollower("right")
-    f.step(readings("right", 500, front=P.wall_ahead_counts - 1))
+@BOTH
+def test_wall_ahead_flag(params):
+    f = WallFollower("right", params)
+    step = Straight(f)
+    step(readings("right", 500, front=P.wall_ahead_counts - 1))
     assert not f.wall_ahead
-    f.step(readings("right", 500, front=P.wall_ahead_counts))
+    step(readings("right", 500, front=P.wall_ahead_counts))
     assert f.wall_ahead
 
 
-def test_follower_streaming_detector_matches_array_form_on_long_sequence():
+@BOTH
+def test_follower_streaming_detector_matches_array_form_on_long_sequence(params):
     import random
 
     rng = random.Random(11)
     seq = [max(0, min(1023, rng.choice([0, 450, 450, 450, 600]) + round(rng.gauss(0, 30))))
            for _ in range(500)]
-    f = WallFollower("left")
+    f = WallFollower("left", params)
+    step = Straight(f)
     hits = []
     for i, v in enumerate(seq):
-        f.step(readings("left", v))
+        step(readings("left", v))
         if f.opening:
             hits.append(i)
     assert hits == detect_openings(seq, P.opening_threshold_counts, P.rearm_counts)
@@ -196,9 +323,9 @@ def test_bad_arguments():
     with pytest.raises(ValueError, match="side"):
         WallFollower("up")
     with pytest.raises(ValueError, match="8 proximity"):
-        WallFollower("left").step([1, 2, 3])
+        WallFollower("left", PAPER).step([1, 2, 3])
     with pytest.raises(TypeError):
-        WallFollower("left").step([0, 0, 0, 0, 0, "x", 0, 0])
+        WallFollower("left", PAPER).step([0, 0, 0, 0, 0, "x", 0, 0])
     with pytest.raises(ValueError):
         replace(P, too_far_counts=P.too_close_counts)
     with pytest.raises(TypeError):
@@ -225,7 +352,7 @@ def test_follow_wall_argument_checks():
     with pytest.raises(ValueError, match="side"):
         follow_wall(NoRobot(), "middle")
     with pytest.raises(ValueError, match="follows the left"):
-        follow_wall(NoRobot(), "right", follower=WallFollower("left"))
+        follow_wall(NoRobot(), "right", follower=WallFollower("left", PAPER))
 
 
 # ---- in the simulator (seeded, noise on, short) --------------------------------------------
