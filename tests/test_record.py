@@ -307,3 +307,16 @@ def test_ctrl_c_while_pushing_against_a_wall(tmp_path: Path, attempt: int) -> No
     assert proc.returncode == 130, err.decode()
     trace = load_trace(out)
     assert trace.end["status"] == "interrupted" and trace["contact"][-1] == 1
+
+
+def test_ctrl_c_before_the_recording_starts(tmp_path: Path, capsys, monkeypatch) -> None:
+    from bard_lab.commands import record
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(record, "_connect", interrupted)  # Ctrl-C while connecting
+    out = tmp_path / "never.csv"
+    assert main(["record", "--seconds", "1", "--quiet", "--out", str(out)]) == 130
+    assert "interrupted before the recording started" in capsys.readouterr().err
+    assert not out.exists()

@@ -344,7 +344,10 @@ def run(args: argparse.Namespace) -> int:
         argv_text = "bard-lab record " + " ".join(shlex.quote(a) for a in _argv(args))
         path, samples = record(args, argv_text)
     except KeyboardInterrupt:
-        print(f"interrupted: the samples taken so far are in {args.out}", file=sys.stderr)
+        if Path(args.out).exists():
+            print(f"interrupted: the samples taken so far are in {args.out}", file=sys.stderr)
+        else:
+            print("interrupted before the recording started", file=sys.stderr)
         return 130
     except UsageError as exc:
         print(f"bard-lab record: error: {exc}\n(see bard-lab record --help)", file=sys.stderr)
