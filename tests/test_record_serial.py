@@ -140,16 +140,21 @@ def test_record_command_keeps_the_baud_and_calibration_given(server, tmp_path) -
 
 
 # ---- cut short --------------------------------------------------------------------------------
-def test_sigint_keeps_every_sample_and_stops_the_robot(server, tmp_path) -> None:
+@pytest.mark.parametrize(("signum", "status", "message"), [
+    (signal.SIGINT, 130, b"interrupted: the samples taken so far are in"),
+    (signal.SIGTERM, 143, b"terminated (SIGTERM): the samples taken so far are in"),
+])
+def test_interrupt_keeps_every_sample_and_stops_the_robot(server, tmp_path, signum, status,
+                                                          message) -> None:
     srv, log = server
     out = tmp_path / "ctrl_c.csv"
     proc = _record(srv.connect_string, out)
     _wait_rows(out, 15, proc)
     assert log.speeds()[-1] == b"D,4,4"  # driving when the signal comes
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signum)
     _, err = proc.communicate(timeout=30)
-    assert proc.returncode == 130, err.decode()
-    assert b"interrupted: the samples taken so far are in" in err
+    assert proc.returncode == status, err.decode()
+    assert message in err
     trace = load_trace(out)
     rows = _data_lines(out)
     assert len(trace) == len(rows) >= 15  # every complete sample, none lost

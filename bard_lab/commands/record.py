@@ -91,30 +91,41 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress display")
 
 
+class Terminated(KeyboardInterrupt):  # noqa: N818 - an interruption, like Ctrl-C
+    """SIGTERM (``kill PID``, ``timeout``): handled like Ctrl-C, the robot stopped and the
+    trace finished; the exit status is then 143."""
+
+
 class _CtrlC:
-    """Remember a Ctrl-C as well as raising it: a KeyboardInterrupt that lands inside a pymunk
-    callback is swallowed there ("Exception ignored from cffi callback"), so the recorder also
-    checks this flag at every row and raises it again."""
+    """Ctrl-C (SIGINT) and SIGTERM raise KeyboardInterrupt (:class:`Terminated` for SIGTERM),
+    so the robot is stopped and the trace finished either way. The signal is also remembered:
+    a KeyboardInterrupt that lands inside a pymunk callback is swallowed there ("Exception
+    ignored from cffi callback"), so the recorder checks this flag at every row and raises it
+    again."""
 
     def __init__(self) -> None:
         self.pressed = False
-        self._old: Any = None
+        self.error: type[KeyboardInterrupt] = KeyboardInterrupt
+        self._old: dict[int, Any] = {}
 
     def _handler(self, signum: int, frame: Any) -> None:
         self.pressed = True
-        raise KeyboardInterrupt
+        self.error = Terminated if signum == signal.SIGTERM else KeyboardInterrupt
+        raise self.error
 
     def __enter__(self) -> _CtrlC:
         if threading.current_thread() is threading.main_thread():
-            try:
-                self._old = signal.signal(signal.SIGINT, self._handler)
-            except (ValueError, OSError):  # not allowed here (embedded interpreter)
-                self._old = None
+            for signum in (signal.SIGINT, signal.SIGTERM):
+                try:
+                    self._old[signum] = signal.signal(signum, self._handler)
+                except (ValueError, OSError):  # not allowed here (embedded interpreter)
+                    continue
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self._old is not None:
-            signal.signal(signal.SIGINT, self._old)
+        for signum, old in self._old.items():
+            signal.signal(signum, old)
+        self._old = {}
 
 
 class UsageError(ValueError):
@@ -294,7 +305,7 @@ def record(args: argparse.Namespace, argv_text: str | None = None) -> tuple[str,
 
         def on_row(row: dict[str, Any]) -> None:
             if ctrl_c.pressed:
-                raise KeyboardInterrupt
+                raise ctrl_c.error
             progress.update(row["t_s"] - t0, row)
             if row["t_s"] >= limit["s"]:
                 raise _TimeUp
@@ -338,12 +349,16 @@ def record(args: argparse.Namespace, argv_text: str | None = None) -> tuple[str,
 def run(args: argparse.Namespace) -> int:
     """Exit codes: 0 recorded; 2 a usage error (a bad option, a robot that cannot be reached;
     nothing recorded); 1 the recording failed part way (the file keeps the samples taken);
-    130 Ctrl-C (the file keeps the samples taken)."""
+    130 Ctrl-C, 143 SIGTERM (the robot stopped, the file keeps the samples taken)."""
     try:
         _check_options(args)
         argv_text = "bard-lab record " + " ".join(shlex.quote(a) for a in _argv(args))
         path, samples = record(args, argv_text)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        if isinstance(exc, Terminated):
+            print(f"terminated (SIGTERM): the samples taken so far are in {args.out}",
+                  file=sys.stderr)
+            return 128 + signal.SIGTERM
         if Path(args.out).exists():
             print(f"interrupted: the samples taken so far are in {args.out}", file=sys.stderr)
         else:
