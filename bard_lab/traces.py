@@ -901,12 +901,12 @@ def _check_header(line: str, number: int, path: str) -> tuple[str, ...]:
 
 
 def score_trace(trace: Trace, side: str, threshold: float, tolerance_mm: float,
-                rearm: float | None = None, skip_initial: bool = True) -> dict[str, Any]:
+                rearm: float | None = None, skip_initial: bool = False) -> dict[str, Any]:
     """Run the opening detector on a simulator trace's ``side`` sensor and score it against the
     true openings (:func:`bard_lab.detect.match_openings`, distances from the encoders).
-    The opening the robot is already beside at the first sample is not counted unless
-    ``skip_initial=False``: it did not start within the recording, and no detection can be
-    at sample 0, so it would be a miss whatever the detector.
+    With ``skip_initial=True`` the opening the robot is already beside at the first sample is
+    not counted: it did not start within the recording, and no detection can be at sample 0,
+    so it is a miss whatever the detector (data/README.md's figures count it).
 
     Returns a dict: ``detected`` (count), ``true`` (count), ``matched``, ``precision``,
     ``recall``, ``f1``, and the sample ``indices`` of the detections.

@@ -224,12 +224,13 @@ def test_the_door_a_recording_starts_at_is_not_a_miss() -> None:
     assert trace.true_openings("right") == [0, 9]          # for plots: it is there
     assert trace.true_openings("right", skip_initial=True) == [9]
     assert trace.labelled_run("right", skip_initial=True).truth == [9]
-    got = score_trace(trace, "right", threshold=100, tolerance_mm=10)
+    got = score_trace(trace, "right", threshold=100, tolerance_mm=10, skip_initial=True)
     assert (got["indices"], got["true"], got["matched"]) == ([9], 1, 1)
     assert (got["precision"], got["recall"], got["f1"]) == (1.0, 1.0, 1.0)
-    # counted anyway, it is a miss whatever the threshold: no detection can be at sample 0
-    old = score_trace(trace, "right", threshold=100, tolerance_mm=10, skip_initial=False)
-    assert (old["true"], old["matched"], old["recall"]) == (2, 1, 0.5)
+    # counted (the default), it is a miss whatever the threshold: no detection at sample 0
+    for threshold in (0, 100, 399):
+        old = score_trace(trace, "right", threshold=threshold, tolerance_mm=10)
+        assert (old["true"], old["matched"], old["recall"]) == (2, 1, 0.5)
 
 
 # ---- read_metadata ------------------------------------------------------------------------------
@@ -262,5 +263,7 @@ def test_recordings_of_no_sample_and_of_one_sample(tmp_path, samples: int) -> No
     assert len(trace) == samples and trace.complete and trace.end["samples"] == samples
     assert trace.proximity.shape == (samples, 8) and trace.has_truth
     assert trace.travel_mm().tolist() == [0.0] * samples
-    got = score_trace(trace, "right", threshold=100, tolerance_mm=40)
+    got = score_trace(trace, "right", threshold=100, tolerance_mm=40, skip_initial=True)
     assert (got["detected"], got["true"], got["f1"]) == (0, 0, 1.0)
+    # counted, the door the robot starts beside is the one (unfindable) opening
+    assert score_trace(trace, "right", 100, 40)["true"] == samples
