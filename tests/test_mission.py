@@ -6,6 +6,7 @@ from __future__ import annotations
 import re
 from collections import Counter
 from dataclasses import dataclass
+from pathlib import Path
 
 import pytest
 
@@ -22,6 +23,8 @@ from bard_lab.mission import (
 from bard_lab.planner import plan_route
 
 BARD = ["101", "A", "102", "B", "103", "C", "104", "D"]
+#: A world with a short stub at an inside corner (the shipped lshape before its door 102 moved).
+LSHAPE_STUB = str(Path(__file__).parent / "fixtures" / "worlds" / "lshape_stub.json")
 R4 = [101, 102, 103, 104]
 
 
@@ -374,10 +377,12 @@ def sim_robot(world, seed, start, heading):
         ("bard8", 2, [106, 108, 108], 105, "ccw", ["106", "C", "107", "108"]),
         ("lshape", 1, [102, 103], 101, "cw", ["A", "B", "102", "C", "103"]),  # inside corner B
         ("lshape", 1, [101, 104], 103, "ccw", ["D", "104", "E", "F", "101"]),  # turns round
-        # robots that drift off the wall before inside corner B, whose stub the front
-        # sensors miss: a slide is checked against the wall, the stub seen at 45 degrees
-        ("lshape", 2034, [102], 101, "cw", ["A", "B", "102"]),
-        ("lshape", 2043, [102], 101, "cw", ["A", "B", "102"]),
+        # the former lshape, door 102 39 mm after inside corner B: the wall ahead at B is a
+        # stub the front sensors miss, seen at 45 degrees; robots that drift off the wall
+        # before it: a slide is checked against the wall
+        (LSHAPE_STUB, 1, [102, 103], 101, "cw", ["A", "B", "102", "C", "103"]),
+        (LSHAPE_STUB, 2034, [102], 101, "cw", ["A", "B", "102"]),
+        (LSHAPE_STUB, 2043, [102], 101, "cw", ["A", "B", "102"]),
     ],
 )
 def test_missions_in_the_simulator(world, seed, mail, start, heading, places):

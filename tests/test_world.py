@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+from pathlib import Path
 
 import pytest
 
@@ -185,12 +186,69 @@ def test_truth_sides_in_bard():
 
 def test_truth_inside_corner_in_lshape():
     world = World.load("lshape")
+    bx, by = world.place("B").at
+    x = bx + khepera.RADIUS_MM + FOLLOW_GAP_MM  # following the inside face A-B clockwise
     # heading south along the inside face, the corner B ahead on the right
-    t = world.truth_at(457.0 + 47.5, 420.0, 270.0, RANGE_MM)
+    t = world.truth_at(x, by + 40.0, 270.0, RANGE_MM)
     assert t.right == "corner:B"
     # further up the same face it is just a wall
-    t = world.truth_at(457.0 + 47.5, 560.0, 270.0, RANGE_MM)
+    t = world.truth_at(x, by + 180.0, 270.0, RANGE_MM)
     assert t.right == "wall"
+    # turned at B and following the next face east: the wall, then office 102's door
+    y = by + khepera.RADIUS_MM + FOLLOW_GAP_MM
+    door = world.place(102).door
+    assert world.truth_at(door.centre[0] - door.width_mm / 2 - 20.0, y, 0.0, RANGE_MM).right \
+        == "wall"
+    assert world.truth_at(door.centre[0], y, 0.0, RANGE_MM).right == "door:102"
+
+
+def off_line_mm(point, wall):
+    """Distance from ``point`` to the infinite line through ``wall``."""
+    (ax, ay), (bx, by) = wall
+    return abs((point[0] - ax) * (by - ay) - (point[1] - ay) * (bx - ax)) / math.dist(*wall)
+
+
+def door_clearances_mm(world, office):
+    """Along the block face of ``office``'s door: from each end of the face (a corner on the
+    door's line) to the nearer edge of the door's gap, mm, by corner letter."""
+    door = world.place(office).door
+    (ax, ay), (bx, by) = next(w for w in world.walls if off_line_mm(door.centre, w) < 0.5)
+    length = math.dist((ax, ay), (bx, by))
+    ux, uy = (bx - ax) / length, (by - ay) / length
+    found = {}
+    for letter in world.corners:
+        at = world.place(letter).at
+        if off_line_mm(at, ((ax, ay), (bx, by))) < 0.5:
+            along = (at[0] - door.centre[0]) * ux + (at[1] - door.centre[1]) * uy
+            found[letter] = abs(along) - door.width_mm / 2
+    return found
+
+
+def test_lshape_doors_start_well_clear_of_the_corners():
+    # A robot that has just turned a corner (inside corner B above all) must be on the new
+    # wall before a door opens beside it: every door starts >= 100 mm from both ends of its face.
+    world = World.load("lshape")
+    faces = {o: door_clearances_mm(world, o) for o in world.offices}
+    assert {o: sorted(f) for o, f in faces.items()} == {
+        101: ["A", "F"], 102: ["B", "C"], 103: ["C", "D"], 104: ["D", "E"]}
+    assert all(gap >= 100.0 for f in faces.values() for gap in f.values()), faces
+    assert [p.name for p in world.places][2:4] == ["B", "102"]  # 102 right after B
+    # office 102's door (on the face's south side) opens onto its own floor at both edges
+    door = world.place(102).door
+    for edge_x in (door.centre[0] - door.width_mm / 2, door.centre[0] + door.width_mm / 2):
+        assert world.office_at(edge_x, door.centre[1] - 5.0) == 102
+
+
+def test_lshape_noise_trace_pose_is_open_floor():
+    # data/noise_still_lshape.csv is recorded standing still here: nothing must be in IR range
+    from bard_lab.traces import load_trace
+
+    trace = load_trace(Path(__file__).parents[1] / "data" / "noise_still_lshape.csv")
+    x, y, _ = trace.meta["start"]
+    world = World.load("lshape")
+    assert trace.meta["world"] == "lshape"
+    assert world.encloses(x, y) and world.office_at(x, y) is None
+    assert world.clearance_mm(x, y) > 150.0
 
 
 def test_beside_rejects_a_bad_side():
