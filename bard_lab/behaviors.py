@@ -175,11 +175,11 @@ class WallFollowParams:
     turn_delta_units: int = 3
     rule: str = "heading"
     deg_per_count: float = 0.016
-    max_angle_deg: float = 8.0
+    max_angle_deg: float = 6.5
     units_per_deg: float = 0.5
     learn_mm: float = 60.0
     drift_learn_mm: float = 150.0
-    seek_angle_deg: float = 8.0
+    seek_angle_deg: float = 5.0
     set_point_counts: float | None = None
     kp_units_per_count: float = 0.004
     kp_max_units: float = 0.6
@@ -195,7 +195,7 @@ class WallFollowParams:
     saturated_counts: int = 1000
     saturated_turn_units: float = 1.0
     too_close_counts: int = 1000
-    too_far_counts: int = 690
+    too_far_counts: int = 760
     drift_counts: float | None = 150.0
     max_turn_steps: int = 3
     seek_turn_units: int = 1
@@ -378,9 +378,9 @@ class WallFollower:
 
     Example (the heading rule; wheel counts are (left, right) encoder pulses):
         >>> f = WallFollower("right")
-        >>> f.step([0, 0, 0, 0, 0, 845, 0, 0], (0, 0))        # wall at the set-point: on
+        >>> f.step([0, 0, 0, 0, 0, 880, 0, 0], (0, 0))        # wall at the set-point: on
         (10, 10)
-        >>> f.step([0, 0, 0, 0, 0, 1023, 0, 0], (125, 125))   # saturated: aim 8 deg away
+        >>> f.step([0, 0, 0, 0, 0, 1023, 0, 0], (125, 125))   # saturated: aim well away
         (9, 12)
         >>> f.step([0, 0, 0, 0, 0, 1023, 0, 0], (240, 260))   # turning away (ccw) now
         (9, 12)
@@ -392,9 +392,9 @@ class WallFollower:
     and the readings-only rule:
         >>> from dataclasses import replace
         >>> f = WallFollower("right", replace(WallFollowParams(), rule="paper"))
-        >>> f.step([0, 0, 0, 0, 0, 850, 0, 0])     # wall at the set-point: straight on
+        >>> f.step([0, 0, 0, 0, 0, 880, 0, 0])     # wall at the set-point: straight on
         (10, 10)
-        >>> f.step([0, 0, 0, 0, 0, 990, 0, 0])     # too close (and closing): turn away
+        >>> f.step([0, 0, 0, 0, 0, 1010, 0, 0])    # too close (and closing): turn away
         (10, 11)
     """
 
@@ -493,9 +493,10 @@ class WallFollower:
                 self._seen_high = True
         if not (self.opening or self.wall_back) and (
                 (self.state == "seeking" and side >= p.wall_back_counts) or (
-                self.state == "opening" and side >= p.wall_back_counts
+                self.state == "opening" and self._confirmed and side >= p.wall_back_counts
                 and self._last_side is not None and side > self._last_side)):
-            # (after an opening the wall is back only once the reading rises again)
+            # (after an opening the wall is back only once the opening is confirmed and the
+            # reading rises again)
             self.state = "following"
             self.wall_back = True
             # the reading still rises for a few steps as the sensor passes the wall's end:
@@ -555,7 +556,7 @@ class WallFollower:
         self.wall_heading_deg += self.drift_deg_per_mm * ds_mm
         if self.state == "following":
             if side >= p.saturated_counts or diag > p.diag_too_close_counts:
-                aim = p.max_angle_deg
+                aim = p.max_angle_deg  # too close to tell how close: fully away
             else:
                 aim = max(-p.max_angle_deg,
                           min(p.max_angle_deg, p.deg_per_count * (side - p.set_point)))

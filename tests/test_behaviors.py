@@ -157,7 +157,7 @@ def test_heading_rule_aims_by_the_side_reading():
 def test_heading_rule_holds_the_walls_direction_across_an_opening():
     f = WallFollower("right")
     for i in range(10):          # along the wall (odometry heading 0) at the set-point
-        f.step(readings("right", 845), counts_for(0.0, 10.0 * i))
+        f.step(readings("right", round(P.set_point)), counts_for(0.0, 10.0 * i))
     assert abs(f.wall_heading_deg) < 1e-9
     f.step(readings("right", 20), counts_for(0.0, 100.0))
     assert f.state == "opening"
@@ -178,7 +178,8 @@ def test_heading_rule_learns_the_encoders_drift():
     f = WallFollower("right")
     turns = []
     for i in range(400):          # 4 m, 10 mm a step
-        speeds = f.step(readings("right", 845), counts_for(rate * 10.0 * i, 10.0 * i))
+        at_set_point = readings("right", round(P.set_point))
+        speeds = f.step(at_set_point, counts_for(rate * 10.0 * i, 10.0 * i))
         turns.append(ccw_turn(speeds))
     assert f.drift_deg_per_mm == pytest.approx(rate, rel=0.05)
     assert turns[-50:] == [0] * 50
