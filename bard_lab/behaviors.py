@@ -168,6 +168,13 @@ class WallFollowParams:
     - ``wall_seen_counts``: any of the six front/side sensors at or above this: wall in view.
     - ``align_step_deg``: after finding it, the robot turns in these steps until the wall is
       on the requested side.
+    - ``align_scan_deg`` / ``align_scan_step_deg`` / ``align_peak_left_deg`` /
+      ``align_peak_right_deg``: then it turns parallel to the wall: it scans this far either
+      way in these steps for the largest side reading, which comes with the nose turned this
+      much towards the wall (the side sensors sit 9.5 mm ahead of the wheel axle, and their
+      beams point a little forward: 20 degrees on the left, 6 on the right in the calibrated
+      IR model, so the figures are that model's, at 25-35 mm from the wall; check them on a
+      real robot), and turns back by that. ``align_scan_deg=0``: no scan.
     """
 
     # wall following
@@ -228,6 +235,10 @@ class WallFollowParams:
     find_max_steps: int = 200
     wall_seen_counts: int = 200
     align_step_deg: float = 10.0
+    align_scan_deg: float = 30.0
+    align_scan_step_deg: float = 5.0
+    align_peak_left_deg: float = 21.0
+    align_peak_right_deg: float = 14.0
 
     def __post_init__(self) -> None:
         for name in ("cruise_speed_units", "turn_delta_units", "move_speed_units"):
@@ -259,6 +270,8 @@ class WallFollowParams:
             "opening_threshold_counts", "period_s", "corner_advance_mm", "reacquire_max_mm",
             "door_max_gap_mm", "door_centre_mm", "enter_max_mm", "find_step_mm",
             "find_step_growth_mm", "align_step_deg", "find_turn_deg", "deg_per_count",
+            "align_scan_deg", "align_scan_step_deg", "align_peak_left_deg",
+            "align_peak_right_deg",
             "max_angle_deg", "units_per_deg", "seek_angle_deg",
         ):
             value = getattr(self, name)
@@ -268,6 +281,8 @@ class WallFollowParams:
                 raise ValueError(f"{name} must be >= 0, got {value!r}")
         if not (isinstance(self.learn_mm, Real) and self.learn_mm > 0):
             raise ValueError(f"learn_mm must be a number > 0, got {self.learn_mm!r}")
+        if self.align_scan_step_deg <= 0:
+            raise ValueError("align_scan_step_deg must be > 0")
         if self.align_step_deg <= 0:
             raise ValueError("align_step_deg must be > 0")
         if self.find_max_steps < 1:
@@ -1232,4 +1247,28 @@ def find_wall(
                 break
             _spin(robot, opposite(side), p.align_step_deg, p.move_speed_units)
             prox = tuple(robot.proximity())
+        if p.align_scan_deg > 0:
+            prox = _align_parallel(robot, side, p)
     return FindWallResult(True, steps, prox)
+
+
+def _align_parallel(robot: Robot, side: str, p: WallFollowParams) -> tuple[int, ...]:
+    """Turn parallel to the wall on ``side``: scan ``align_scan_deg`` either way for the
+    largest side reading (the middle of its plateau, if it saturates), then turn to
+    ``align_peak_*_deg`` short of it (headings by the encoders). Returns the readings there."""
+    sensor, _diag = side_sensors(side)
+    away = 1 if side == "right" else -1  # turning away from a right-hand wall is ccw
+    step = p.align_scan_step_deg
+    n = max(1, round(p.align_scan_deg / step))
+    _spin(robot, opposite(side), n * step, p.move_speed_units)
+    scan: list[tuple[float, int]] = []
+    for k in range(2 * n + 1):
+        if k:
+            _spin(robot, side, step, p.move_speed_units)
+        value = sum(robot.proximity()[sensor] for _ in range(2))
+        scan.append((odometry_heading_deg(robot.wheel_counts()), value))
+    best = max(v for _h, v in scan)
+    peak = [h for h, v in scan if v == best]
+    offset = p.align_peak_right_deg if side == "right" else p.align_peak_left_deg
+    _spin_to(robot, (peak[0] + peak[-1]) / 2 + away * offset, p.move_speed_units)
+    return tuple(robot.proximity())

@@ -9,7 +9,8 @@ that drift happens: the spread of the robot's distance from the block wall while
 and how far it drives straight (both wheels equal) before the side reading has changed by the
 too-close/too-far band.
 
-Usage: python benchmarks/laps.py [--world bard] [--seeds 20] [--laps 2]
+Usage: python benchmarks/laps.py [--world bard] [--seeds 50] [--laps 10] [--first-seed 1000]
+(about 2 minutes per direction at the defaults on one core)
 """
 
 from __future__ import annotations
@@ -91,22 +92,23 @@ def drift_test(seed: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--world", default="bard")
-    parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--seeds", type=int, default=50)
     parser.add_argument("--first-seed", type=int, default=1000)
-    parser.add_argument("--laps", type=int, default=2)
+    parser.add_argument("--laps", type=int, default=10)
     parser.add_argument("--verbose", action="store_true")
     args = parser.parse_args()
     world = World.load(args.world)
     params = WallFollowParams()
     t0 = time.perf_counter()
     for heading in ("cw", "ccw"):
-        clean = exact = total_passes = 0
+        clean = exact = total_passes = perfect = 0
         all_gaps: list[float] = []
         for seed in range(args.first_seed, args.first_seed + args.seeds):
             r = run_one(world, seed, heading, args.laps, params)
             clean += r["contacts"] == 0
             exact += sum(r["passes"])
             total_passes += len(r["passes"])
+            perfect += r["contacts"] == 0 and all(r["passes"])
             all_gaps += r["gaps"]
             if args.verbose:
                 seq = "".join("d" if k == "door" else "C" if k == "corner" else "I"
@@ -115,7 +117,8 @@ def main() -> None:
                       f"{r['passes']} {seq} ({r['reason']}, glitches {r['glitches']})")
         print(f"{args.world} {heading}: runs without touching a wall {clean}/{args.seeds} "
               f"({clean / args.seeds:.0%}); passes meeting every door and corner exactly once "
-              f"{exact}/{total_passes} ({exact / total_passes:.0%})")
+              f"{exact}/{total_passes} ({exact / total_passes:.1%}); runs of {args.laps} laps "
+              f"with no touch and every pass right {perfect}/{args.seeds}")
         if all_gaps:
             print(f"  gap to the block wall while following: mean {statistics.mean(all_gaps):.1f}"
                   f" mm, sd {statistics.pstdev(all_gaps):.1f} mm, min {min(all_gaps):.1f}, "

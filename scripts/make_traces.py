@@ -59,11 +59,9 @@ TRACES = (
          "three laps. Each door (101-104) and corner (A-D) shows as a sudden collapse of the "
          "right reading; between them the reading holds near the set-point."),
     Spec("follow_left_bard.csv",
-         "--robot sim --behavior follow-wall --side left --world bard --seed 1 --seconds 120",
+         "--robot sim --behavior follow-wall --side left --world bard --seed 0 --seconds 120",
          "The same counter-clockwise (the block on the left, sensor prox0): the mirror image, "
-         "the places met in the reverse order. (Seed 1: with seed 0 the behaviours, as they "
-         "are now, lose the wall after 15 places; `benchmarks/laps.py` measures their rates "
-         "over many seeds.)"),
+         "the places met in the reverse order."),
     Spec("follow_right_bard_nonoise.csv",
          "--robot sim --behavior follow-wall --side right --world bard --seed 0 --seconds 60 "
          "--no-noise",
@@ -99,9 +97,10 @@ TRACES = (
          "--robot sim --behavior follow-wall --side right --world lshape --seed 0 "
          "--seconds 120",
          "An L-shaped block: outside corners, and an inside corner (B) where a wall comes up "
-         "ahead instead of ending. The behaviours find this world harder: the robot touches "
-         "the wall at corner B and at office 102's door (see `contact`) and once strays "
-         "into office 102, so the detector's figures are lower here."),
+         "ahead instead of ending. The wall follower reports every place in order, but the "
+         "side reading does not fall at an inside corner (the front sensors find it), so the "
+         "detector misses B each lap and its recall is lower here; the robot brushes the "
+         "walls of the inside corner once while turning there (two samples of `contact`)."),
     Spec("ir_sweep_front.csv",
          "--robot sim --behavior manual --side right --world data/worlds/calibration_wall.json "
          "--seed 0 --seconds 7 --pose 28.5 500 180 --speed -1 -1 --period 0.02",
@@ -156,7 +155,9 @@ def figures(spec: Spec, trace: Any, threshold: float | None = None) -> dict[str,
     }
     if threshold is None:
         threshold = float(WallFollowParams().opening_threshold_counts)
-    s = score_trace(trace, side, threshold, TOLERANCE_MM)
+    # the door a run starts beside is left out: it is in view at sample 0, where no drop can
+    # show it
+    s = score_trace(trace, side, threshold, TOLERANCE_MM, skip_initial=True)
     drops = np.diff(trace.side_readings(side).astype(float))
     out.update(side=side, threshold=threshold, true=s["true"], detected=s["detected"],
                matched=s["matched"], precision=s["precision"], recall=s["recall"],

@@ -469,6 +469,12 @@ def test_find_wall_then_aligned(side):
     assert found.readings[s] >= P.wall_seen_counts
     front = max(found.readings[khepera.FRONT_LEFT], found.readings[khepera.FRONT_RIGHT])
     assert front < P.wall_ahead_counts
+    # turned parallel to the wall (the scan for the side reading's peak), ready to follow it
+    assert heading_near(t.heading_deg, 0, 6)
+    no_scan = replace(P, align_scan_deg=0)
+    with bard_lab.connect("sim", world=world, seed=4, pose=(0, y, 0)) as robot:
+        find_wall(robot, side, no_scan)
+        assert not heading_near(robot.truth().heading_deg, 0, 6)   # the coarse turn alone
 
 
 @pytest.mark.parametrize("heading, side, seed", [("cw", "right", 1004), ("ccw", "left", 1000)])

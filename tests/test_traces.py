@@ -557,8 +557,34 @@ def test_wall_following_traces_pass_every_door_and_corner(name: str, side: str) 
     assert trace.end["stopped"] == "time_limit"  # never lost the wall
 
 
+def ring_kinds(world, heading: str) -> list[str]:
+    """The kinds of place the wall follower reports going round ``world`` from its first
+    office (where the recordings start), one lap."""
+    kinds = ["door" if p.kind == "office" else
+             "corner" if world.corner_kind(p.name) == "outside" else "inside_corner"
+             for p in world.places]
+    if heading == "ccw":
+        kinds = [kinds[0], *reversed(kinds[1:])]
+    return kinds[1:] + kinds[:1]
+
+
+@pytest.mark.parametrize(("name", "heading"), [("follow_right_bard.csv", "cw"),
+                                               ("follow_left_bard.csv", "ccw"),
+                                               ("follow_right_bard8.csv", "cw"),
+                                               ("follow_right_lshape.csv", "cw")])
+def test_wall_following_traces_report_the_places_in_order(name: str, heading: str) -> None:
+    from bard_lab.sim import World
+
+    trace = load_trace(REPO / "data" / name)
+    world = World.load(trace.meta["world"])
+    lap = ring_kinds(world, heading)
+    places = trace.end["places"]
+    assert len(places) >= 2 * len(lap)                     # two laps and more in 120 s
+    assert places == (lap * 4)[:len(places)]
+
+
 def test_lshape_trace_meets_the_inside_corner() -> None:
     trace = load_trace(REPO / "data" / "follow_right_lshape.csv")
     assert "corner:B" in set(trace.beside("right"))        # B is the inside corner
     assert "inside_corner" in trace.end["places"]          # and the follower turned there
-    assert "corner" in trace.end["places"] and "door" in trace.end["places"]
+    assert trace["contact"].sum() <= 3                     # brushes the walls there, at most
