@@ -141,6 +141,9 @@ class WallFollowParams:
       following (the motors' bias); 0: straight on.
     - ``wall_ahead_counts``: a front sensor (2 or 3) at or above this: a wall ahead (an inside
       corner, or the end of the corridor).
+    - ``slow_ahead_counts``: a front sensor at or above this: something ahead, so the follower
+      slows to ``move_speed_units`` (a step at cruise speed is about 10 mm, and the front
+      sensors see only about 25 mm ahead); None: never slows.
 
     Corners, doors and offices (mm are distances travelled by the robot's centre):
 
@@ -154,6 +157,9 @@ class WallFollowParams:
     - ``corner_turn_deg``: the spin at a corner (both kinds; 89 allows for the spin's
       overshoot of about a degree).
     - ``reacquire_max_mm``: after a turn, how far it may drive looking for the new wall.
+    - ``inside_back_off_mm``: at an inside corner, if a front sensor reads above
+      ``inside_stop_counts`` (it came in too close), it backs up until it does not, at most
+      this far, before turning.
     - ``inside_stop_counts``: at an inside corner it creeps forward until a front sensor reads
       this, then turns.
     - ``door_centre_mm``: from the detection at a door to the door's centre.
@@ -214,6 +220,7 @@ class WallFollowParams:
     opening_threshold_counts: float = 275.0
     rearm_counts: float | None = None
     wall_ahead_counts: int = 500
+    slow_ahead_counts: int | None = 100
     period_s: float = 0.12
     reads_per_step: int = 2
     # corners, doors, offices
@@ -228,6 +235,7 @@ class WallFollowParams:
     enter_max_mm: float = 150.0
     office_wall_counts: int = 600
     inside_stop_counts: int = 700
+    inside_back_off_mm: float = 30.0
     # finding a wall
     find_turn_deg: float = 20.0
     find_step_mm: float = 20.0
@@ -268,6 +276,7 @@ class WallFollowParams:
             )
         for name in (
             "opening_threshold_counts", "period_s", "corner_advance_mm", "reacquire_max_mm",
+            "inside_back_off_mm",
             "door_max_gap_mm", "door_centre_mm", "enter_max_mm", "find_step_mm",
             "find_step_growth_mm", "align_step_deg", "find_turn_deg", "deg_per_count",
             "align_scan_deg", "align_scan_step_deg", "align_peak_left_deg",
@@ -388,6 +397,7 @@ class WallFollower:
       slid below ``slide_counts``; ``slid`` is True for the latter);
     - ``wall_back``: True on the step the side wall came back into view (or was found);
     - ``wall_ahead``: a front sensor reads at least ``wall_ahead_counts``;
+    - ``slow``: a front sensor reads at least ``slow_ahead_counts`` (the speeds are slower);
     - ``action``: ``"straight"``, ``"away"`` or ``"towards"``;
     - ``detector``: the opening detector (its ``detections`` are step indices).
 
@@ -449,6 +459,7 @@ class WallFollower:
         self.opening = False
         self.wall_back = False
         self.wall_ahead = False
+        self.slow = False
         self.action = "straight"
         self.steps = 0
         self._history: list[float] = []
@@ -519,6 +530,7 @@ class WallFollower:
             self._settle = p.settle_steps
             self._recover = p.recover_steps
         self.wall_ahead = _front(values) >= p.wall_ahead_counts
+        self.slow = p.slow_ahead_counts is not None and _front(values) >= p.slow_ahead_counts
         diag = values[self.diag_sensor]
         if p.rule == "heading":
             turn = self._heading_turn(side, diag, ds_mm)
@@ -609,7 +621,9 @@ class WallFollower:
     def _speeds(self, turn: int) -> tuple[int, int]:
         """Wheel speeds for a turn of ``turn`` units of wheel-speed difference (positive away
         from the wall): the outer wheel gains the larger half, the inner loses the rest."""
-        c = self.params.cruise_speed_units
+        p = self.params
+        c = min(p.cruise_speed_units, p.move_speed_units) if self.slow else p.cruise_speed_units
+        turn = max(-c, min(c, turn))
         # away from a right-hand wall is counter-clockwise: the right wheel runs faster
         ccw = turn if self.side == "right" else -turn
         up = (abs(ccw) + 1) // 2
@@ -916,6 +930,24 @@ def _spin_to(robot: Robot, heading_deg: float, speed: int) -> None:
         robot.turn_right(-turn, speed)
 
 
+def _back_off(robot: Robot, p: WallFollowParams) -> None:
+    """Back up while a front sensor reads above ``inside_stop_counts``, at most
+    ``inside_back_off_mm``."""
+    start = robot.wheel_counts()
+    if _front(robot.proximity()) <= p.inside_stop_counts:
+        return
+    limit_s = robot.time + 3.0 * p.inside_back_off_mm / khepera.units_to_mm_s(
+        p.move_speed_units) + 1.0
+    try:
+        robot.set_speed(-p.move_speed_units, -p.move_speed_units)
+        while (_front(robot.proximity()) > p.inside_stop_counts
+               and _distance(start, robot.wheel_counts()) < p.inside_back_off_mm):
+            if robot.time > limit_s:
+                raise MotionTimeout("backing off an inside corner stalled (a wall behind?)")
+    finally:
+        robot.stop()
+
+
 def turn_corner(
     robot: Robot,
     side: str,
@@ -931,9 +963,10 @@ def turn_corner(
     ``kind="outside"``: the wall ended (an opening was detected ``travelled_mm`` ago): drive on
     to ``corner_advance_mm`` past that point, turn ``corner_turn_deg`` towards the wall side,
     and drive (holding the course) until the new wall is seen, at most ``reacquire_max_mm``.
-    ``kind="inside"``: a wall is ahead: creep up until a front sensor reads
-    ``inside_stop_counts`` (it may already), then turn ``corner_turn_deg`` away from the wall
-    side; the wall that was ahead is now beside the robot.
+    ``kind="inside"``: a wall is ahead: creep up (at ``move_speed_units``) until a front sensor
+    reads ``inside_stop_counts``, or back off to that if it came in closer, then turn
+    ``corner_turn_deg`` away from the wall side; the wall that was ahead is now beside the
+    robot.
 
     With ``follower`` (the heading rule's follower of the wall just left), the spin goes by the
     encoders to the new wall's direction, 90 degrees from the old one's
@@ -970,9 +1003,15 @@ def turn_corner(
     else:
         prox = robot.proximity()
         if _front(prox) < p.inside_stop_counts:
+            # creep up slowly (at the cruise speed one step could go too far)
+            creep = replace(p, wall_ahead_counts=p.inside_stop_counts,
+                            cruise_speed_units=p.move_speed_units,
+                            turn_delta_units=min(p.turn_delta_units, p.move_speed_units))
             follow_wall(robot, side, until={"wall_ahead"}, max_mm=p.reacquire_max_mm,
-                        max_s=30.0, params=replace(p, wall_ahead_counts=p.inside_stop_counts),
-                        on_step=on_step)
+                        max_s=30.0, params=creep, on_step=on_step)
+        # came in too close (saturated ahead): back off before turning, or the wall that was
+        # ahead is too close beside the robot once it has turned
+        _back_off(robot, p)
         if new_wall is None:
             _spin(robot, opposite(side), p.corner_turn_deg - heading_error_deg,
                   p.move_speed_units)

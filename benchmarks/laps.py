@@ -10,6 +10,7 @@ and how far it drives straight (both wheels equal) before the side reading has c
 too-close/too-far band.
 
 Usage: python benchmarks/laps.py [--world bard] [--seeds 50] [--laps 10] [--first-seed 1000]
+                                [--rule heading|paper|bang_bang]
 (about 2 minutes per direction at the defaults on one core)
 """
 
@@ -21,7 +22,7 @@ import time
 
 import bard_lab
 from bard_lab import khepera
-from bard_lab.behaviors import WallFollowParams, follow_block
+from bard_lab.behaviors import RULES, WallFollowParams, follow_block
 from bard_lab.sim.world import World
 
 KIND = {"office": "door", "corner": "corner"}
@@ -95,10 +96,12 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=50)
     parser.add_argument("--first-seed", type=int, default=1000)
     parser.add_argument("--laps", type=int, default=10)
+    parser.add_argument("--rule", default="heading", choices=RULES,
+                        help="the wall-following rule (WallFollowParams.rule)")
     parser.add_argument("--verbose", action="store_true")
     args = parser.parse_args()
     world = World.load(args.world)
-    params = WallFollowParams()
+    params = WallFollowParams(rule=args.rule)
     t0 = time.perf_counter()
     for heading in ("cw", "ccw"):
         clean = exact = total_passes = perfect = 0
@@ -115,7 +118,8 @@ def main() -> None:
                               for k in r["kinds"])
                 print(f"  {heading} seed {seed}: contacts {r['contacts']:4d} passes "
                       f"{r['passes']} {seq} ({r['reason']}, glitches {r['glitches']})")
-        print(f"{args.world} {heading}: runs without touching a wall {clean}/{args.seeds} "
+        print(f"{args.world} {heading} (rule {args.rule}): runs without touching a wall "
+              f"{clean}/{args.seeds} "
               f"({clean / args.seeds:.0%}); passes meeting every door and corner exactly once "
               f"{exact}/{total_passes} ({exact / total_passes:.1%}); runs of {args.laps} laps "
               f"with no touch and every pass right {perfect}/{args.seeds}")

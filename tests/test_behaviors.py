@@ -194,13 +194,28 @@ def test_speeds_stay_in_range_and_whole_units(params):
 
     rng = random.Random(2)
     for side in ("left", "right"):
-        step = Straight(WallFollower(side, params))
+        f = WallFollower(side, params)
+        step = Straight(f)
         for _ in range(500):
             r = [rng.randint(0, 1023) for _ in range(8)]
             left, right = step(r)
             assert isinstance(left, int) and isinstance(right, int)
-            assert abs(left - P.cruise_speed_units) + abs(right - P.cruise_speed_units) <= (
-                P.turn_delta_units)
+            base = P.move_speed_units if f.slow else P.cruise_speed_units
+            assert abs(left - base) + abs(right - base) <= P.turn_delta_units
+
+
+@BOTH
+def test_follower_slows_when_something_is_ahead(params):
+    f = WallFollower("right", params)
+    step = Straight(f)
+    step(readings("right", round(P.set_point)))
+    assert step(readings("right", round(P.set_point))) == (P.cruise_speed_units,) * 2
+    speeds = step(readings("right", round(P.set_point), front=P.slow_ahead_counts))
+    assert f.slow and not f.wall_ahead and speeds == (P.move_speed_units,) * 2
+    never = WallFollower("right", replace(params, slow_ahead_counts=None))
+    step = Straight(never)
+    step(readings("right", round(P.set_point)))
+    assert step(readings("right", round(P.set_point), front=1000)) == (P.cruise_speed_units,) * 2
 
 
 def test_diagonal_sensor_turns_away_too():
@@ -427,6 +442,21 @@ def test_inside_corner(side):
     assert first.reason == "wall_ahead" and corner.found_wall
     assert heading_near(t.heading_deg, 0, 15)           # along the wall that was ahead
     assert 35 <= abs(t.y_mm) <= 75 and not t.contact    # beside it, not touching
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_inside_corner_come_in_too_close_backs_off_first(side):
+    """Facing the wall ahead at 10 mm (front saturated): the robot backs off before turning,
+    so the wall that was ahead ends up beside it at a following distance, not touching."""
+    walls = [((0, 0), (0, 400)), ((0, 0), (400, 0))]
+    world = World(walls=walls if side == "right" else mirror(walls))
+    pose = (50, 38, 270) if side == "right" else (50, -38, 90)
+    with bard_lab.connect("sim", world=world, seed=3, pose=pose) as robot:
+        assert min(robot.proximity()[2:4]) == 1023
+        corner = turn_corner(robot, side, "inside")
+        t = robot.truth()
+    assert corner.found_wall and heading_near(t.heading_deg, 0, 8) and not t.contact
+    assert world.clearance_mm(t.x_mm, t.y_mm) - khepera.RADIUS_MM >= 15
 
 
 @pytest.mark.parametrize("office, heading, side", [(102, "cw", "right"), (103, "ccw", "left")])
