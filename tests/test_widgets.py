@@ -150,7 +150,7 @@ def test_moving_the_limits_changes_how_the_next_stretch_is_driven():
     assert moved.current_params().set_point == 400
     # the first stretch ran before the sliders moved: the same seeded run, step for step
     assert n_moved == n_kept and moved.samples[:n_moved] == kept.samples[:n_kept]
-    # the second steers for the new band (set-point 400 instead of 845): it follows the wall
+    # the second steers for the new band (set-point 400 instead of 880): it follows the wall
     # further away, so its side readings are lower (one stretch is too short to settle in
     # the band, so only the direction and a clear margin are asserted)
     assert [s.speeds for s in moved.samples[n_moved:]] != [s.speeds for s in kept.samples[n_kept:]]
