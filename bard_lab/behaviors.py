@@ -6,6 +6,13 @@ away slightly above it) and turning back when the reading shows it drifting off;
 door or a corner from drift by how fast the side reading falls (:mod:`bard_lab.detect`); and it
 does everything on either side, so it can go round the office block both ways.
 
+The wall follower keeps that rule (above the set-point between the too-far and too-close
+limits, turn away; below it, the robot has drifted off: turn back), and by default
+(``rule="heading"``) measures the robot's angle to the wall with the wheel encoders rather
+than from the side reading's trend, which the sensor's steep, saturating response makes a poor
+guide; ``rule="paper"`` is the readings-only form and ``rule="bang_bang"`` the rule word for
+word (see :class:`WallFollower` and docs/behaviors.md for how they compare).
+
 Every behaviour takes any :class:`bard_lab.Robot` (simulator or serial) and uses only the
 common API; times come from ``robot.time``. All the tunable numbers are in
 :class:`WallFollowParams`, in sensor counts, Khepera speed units, mm and degrees.
