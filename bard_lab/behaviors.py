@@ -100,6 +100,8 @@ class WallFollowParams:
       are not quite equal); that drift is learnt as the rate the wall's direction keeps moving
       at, over a few times this distance, carried on across openings and corners, and handed
       from follower to follower (``drift_deg_per_mm``).
+    - ``drift_settle_mm``: a follower learns the drift only once it has followed this far (the
+      heading is still settling onto the wall before that, which is not drift); 0: at once.
     - ``seek_angle_deg``: looking for the wall (a new follower, or after a corner), aim this
       much towards it; across an opening it holds the wall's direction.
 
@@ -199,6 +201,7 @@ class WallFollowParams:
     units_per_deg: float = 0.5
     learn_mm: float = 60.0
     drift_learn_mm: float = 150.0
+    drift_settle_mm: float = 0.0
     seek_angle_deg: float = 5.0
     set_point_counts: float | None = None
     kp_units_per_count: float = 0.004
@@ -461,6 +464,7 @@ class WallFollower:
         #: how fast the encoders' heading drifts from the true one, degrees per mm (learnt)
         self.drift_deg_per_mm = self._initial_drift
         self._odometer_mm: float | None = None
+        self._followed_mm = 0.0  # mm driven in the following state (heading rule)
         self.detector = OpeningDetector(p.opening_threshold_counts, p.rearm_counts)
         self.state = "seeking"
         self.opening = False
@@ -599,11 +603,20 @@ class WallFollower:
             # alpha-beta tracker, in mm travelled)
             error = (self.heading_deg - self.wall_heading_deg + 180.0) % 360.0 - 180.0
             self.wall_heading_deg += error * min(1.0, ds_mm / p.learn_mm)
-            self.drift_deg_per_mm += error * ds_mm / p.drift_learn_mm ** 2
+            self._followed_mm += ds_mm
+            if self._followed_mm > p.drift_settle_mm:
+                self.drift_deg_per_mm += error * ds_mm / p.drift_learn_mm ** 2
         elif self.state == "opening":
             aim = p.max_angle_deg if diag > p.diag_too_close_counts else 0.0
         else:
             aim = p.max_angle_deg if diag > p.diag_too_close_counts else -p.seek_angle_deg
+        return self._steer_turn(aim)
+
+    def _steer_turn(self, aim: float) -> int:
+        """The turn (whole units, dithered; positive away from the wall) that steers the
+        encoder heading to ``aim`` degrees off the wall's direction (positive away)."""
+        p = self.params
+        assert self.heading_deg is not None and self.wall_heading_deg is not None
         away_deg = self.away_sign * (
             (self.heading_deg - self.wall_heading_deg + 180.0) % 360.0 - 180.0)
         u = max(-p.turn_delta_units, min(p.turn_delta_units, p.units_per_deg * (aim - away_deg)))
@@ -611,6 +624,60 @@ class WallFollower:
         turn = round(self._carry_turn)
         self._carry_turn -= turn
         return turn
+
+    def carry(self, wheel_counts: Sequence[int]) -> float:
+        """Bring the odometry up to date without steering (``rule="heading"``): the wall's
+        direction moves on by the learnt drift for the mm driven since the last call (forwards
+        or backwards: a move the follower did not steer, such as a spin, a back-up or a drive
+        into an office and out again), and the encoder heading is returned. Nothing is learnt
+        and the state and the detector are unchanged.
+
+        Example: ``WallFollower("right").carry((0, 0)) == 0.0``."""
+        self._require_heading_rule("carry")
+        before = self._odometer_mm
+        self._odometry(wheel_counts)
+        assert self.wall_heading_deg is not None and self._odometer_mm is not None
+        if before is not None:
+            self.wall_heading_deg += self.drift_deg_per_mm * (self._odometer_mm - before)
+        assert self.heading_deg is not None
+        return self.heading_deg
+
+    def hold(self, wheel_counts: Sequence[int], towards_deg: float = 0.0) -> tuple[int, int]:
+        """Speeds that hold a course by the encoders (``rule="heading"``): the wall's direction
+        (``wall_heading_deg``, carried on by the drift as in :meth:`carry`) turned
+        ``towards_deg`` towards the wall (negative: away), as :meth:`step` does across an
+        opening, but with no readings: nothing is learnt, and the state and the detector are
+        unchanged. For a caller that crosses an opening or looks for a wall its own way.
+
+        Example (heading 0, the wall's direction 0): aiming 10 degrees towards a right-hand
+        wall turns clockwise:
+            >>> WallFollower("right").hold((0, 0), towards_deg=10.0)
+            (12, 9)
+        """
+        self.carry(wheel_counts)
+        return self._speeds(self._steer_turn(-float(towards_deg)))
+
+    def dismiss_opening(self) -> None:
+        """The caller has judged the opening just reported to be noise (say, the side reading
+        did not fall low within its own distance): back to following, as after a false
+        opening of the follower's own (``false_openings`` counts it). The wall was there, so
+        if it ends now with the reading sliding down in small steps, that is an opening
+        (``slide_counts``); the detector re-arms as usual.
+
+        Example:
+            >>> f = WallFollower("right")
+            >>> f.dismiss_opening(); f.state, f.false_openings
+            ('following', 1)
+        """
+        self.state = "following"
+        self._confirmed = True
+        self.false_openings += 1
+        self._seen_high = True
+
+    def _require_heading_rule(self, what: str) -> None:
+        if self.params.rule != "heading":
+            raise ValueError(f"{what}() steers by the encoders: it needs rule='heading', "
+                             f"not {self.params.rule!r}")
 
     def _hold(self) -> int:
         """Hold the course: the mean turn of the last ``hold_steps`` steps of following (what

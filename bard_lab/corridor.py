@@ -4,32 +4,28 @@
 :class:`CorridorDriver` does the driving, one place at a time, on the Robot API only, so it runs
 on the simulator and on a Khepera over the serial link alike.
 
-Following the wall. The side reading rises steeply as the wall gets closer (in the simulator's
-calibrated model, about 800 counts at 24 mm of clear space and 300 at 30 mm on the right side;
-the left sensor is weaker), so a reading alone is a poor guide to the robot's angle. The driver
-therefore steers to an *odometry heading*: the direction the wall runs (``wall_deg``), turned
-towards or away from the wall in proportion to how far the side reading is from its target,
-within ``max_angle_deg``. The wheels are not quite equal, so odometry drifts by a few degrees
-every 10 cm; ``wall_deg`` is re-learnt all the time as the mean heading over the last
-``learn_mm`` of following. That drift is steady (a fixed difference of wheel size turns the
-encoder heading by the same amount for every mm driven), so the driver also measures it: the
-change of ``wall_deg`` per mm along each stretch of straight wall, summed over the stretches
-so far (``drift_deg_per_mm``), corrects the heading everywhere, including on the held course
-across an opening and on the way round a corner, where there is no wall to learn from.
+Following the wall is the lesson's own follower, :class:`bard_lab.behaviors.WallFollower`
+with the heading rule, run in the driver's loop one step per proximity read (its numbers for
+the mission are :data:`MISSION_FOLLOW`, ``DriveParams.follow``): it steers to an odometry
+heading, the wall's direction turned towards or away from the wall in proportion to the side
+reading's error; it learns that direction as the mean heading while following, and the
+encoders' drift (unequal wheels) as the rate it moves at; and it reports openings (the paper's
+drop of the side reading, McClarigan & Harlan, BARD (2000), or a slide below its
+``slide_counts``). Across an opening, and wherever the driver moves without a wall to follow,
+the same follower holds the course (:meth:`~bard_lab.behaviors.WallFollower.hold`) or carries
+its wall direction on by the drift (:meth:`~bard_lab.behaviors.WallFollower.carry`); at a
+corner its wall direction turns by exactly 90 degrees and it is handed on to the next wall.
 
-Finding places. The paper's idea (McClarigan & Harlan, BARD (2000)): a door or a corner makes
-the side reading fall faster than drift does. The streaming
-:class:`bard_lab.detect.OpeningDetector` is fed one side reading every ``sample_mm`` of travel,
-so the drop it sees does not depend on the speed or the control rate; a reading that has slid
-below ``slide_counts`` without a big drop counts as well (set lower than ``low_counts``: a robot
-drifting a little away from the wall is not yet at an opening). An opening is confirmed when
-the side reading is low within ``noise_gap_mm`` (otherwise it was noise, and following goes on),
-then crossed on a held course until the wall is back: a door if that happens within a door's
-length, a corner if not, or if the corridor's far wall comes up ahead. The map says what comes
-next, and the driver uses it where the sensors cannot tell: an inside corner is a wall ahead,
-or (when a door follows it at once and the wall ahead is too short to see) the end of the side
-wall or the end of a short stub seen by the 45-degree sensor; a wall
-ahead where the map has no inside corner is a door's jamb, so the robot turns a little away.
+What this module adds is what needs the map. An opening is confirmed when the side reading is
+low within ``noise_gap_mm`` (otherwise it was noise: the follower is told so and goes on), then
+crossed on the held course until the wall is back: a door if that happens within a door's
+length (longer where the map has a door, and aiming ``cross_angle_deg`` towards its far side),
+a corner if not, or if the corridor's far wall comes up ahead. An inside corner is a wall
+ahead, or (when a door follows it at once and the wall ahead is too short to see) the end of
+the side wall or the end of a short stub seen by the 45-degree sensor; a wall ahead where the
+map has no inside corner is a door's jamb, so the robot turns a little away. The driver also
+stops in a door, enters and leaves offices the mission's way, turns round, and raises when the
+robot is stuck, lost or late.
 
 Example:
     >>> import bard_lab
@@ -42,38 +38,54 @@ Example:
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from . import khepera
-from .detect import OpeningDetector
+from .behaviors import WallFollower, WallFollowParams
 from .mission_types import DeadlineReached, MissionError, Sighting
 from .topomap import Node
+
+#: The wall follower's numbers for the mission (set here, not taken from the behaviours'
+#: defaults, which are tuned for the lesson's laps): a slower, smoother follower, the set-point
+#: and detector levels of the mission's tuning; no slowing for a wall ahead (the driver has its
+#: own moves at inside corners). Every field the driver relies on is set.
+MISSION_FOLLOW = WallFollowParams(
+    cruise_speed_units=8,
+    turn_delta_units=6,
+    slow_ahead_counts=None,
+    rule="heading",
+    set_point_counts=800,
+    deg_per_count=0.016,
+    max_angle_deg=10.0,
+    units_per_deg=1.0,
+    learn_mm=60.0,
+    drift_learn_mm=150.0,
+    drift_settle_mm=80.0,
+    seek_angle_deg=8.0,
+    diag_too_close_counts=600,
+    saturated_counts=1024,
+    opening_threshold_counts=150.0,
+    rearm_counts=200.0,
+    slide_counts=60,
+    confirm_counts=150,
+    confirm_steps=2,
+    wall_back_counts=45,
+    wall_ahead_counts=450,
+)
 
 
 @dataclass(frozen=True)
 class DriveParams:
     """Every number of the corridor driver, in sensor counts, Khepera speed units, mm and
-    degrees (see the module docstring for how they are used). Change one with
-    ``DriveParams(target_counts=700)`` or ``dataclasses.replace(params, ...)``."""
+    degrees (see the module docstring for how they are used). The wall following itself is
+    :class:`bard_lab.behaviors.WallFollower` with ``follow`` (its ``cruise_speed_units`` is
+    replaced by ``speed_units``). Change one with ``DriveParams(low_counts=90)`` or
+    ``dataclasses.replace(params, ...)``."""
 
     speed_units: int = 8
-    target_counts: int = 800
-    deg_per_count: float = 0.016    # side error -> angle to the wall (degrees per count)
-    max_angle_deg: float = 8.0       # never aim more than this off the wall's direction
-    near_counts: int = 600           # 45-degree reading: nose closing in, aim away
-    units_per_deg: float = 0.5       # heading error -> steering (speed units per degree)
-    learn_mm: float = 60.0          # the wall's direction: mean heading over this distance
-    learn_min_counts: int = 0        # ... of following with the side reading in this range
-    learn_max_counts: int = 1024
-    max_turn_units: int = 3
-    front_counts: int = 450          # a wall ahead (an inside corner, or the corridor's end)
-    sample_mm: float = 6.0
-    settle_mm: float = 15.0          # follow this far before looking for openings
-    threshold_counts: float = 150.0
-    rearm_counts: float = 200.0      # the side wall is back at this reading
-    slide_counts: int = 60           # following: a reading slid below this is an opening too
+    follow: WallFollowParams = MISSION_FOLLOW
+    rearm_counts: int = 200          # the side wall is in view at this reading
     low_counts: int = 100            # an opening is confirmed when the side reading is below
     noise_gap_mm: float = 25.0       # an opening not confirmed within this is noise
     door_min_mm: float = 50.0        # a door's opening is at least this long ...
@@ -87,9 +99,9 @@ class DriveParams:
     clear_retries: int = 2           # ... at most this many times before calling it a corner
     inside_stop_counts: int = 750    # at an inside corner, creep up until the front reads this
     creep_mm: float = 45.0           # ... or at most this far
-    stub_fade: float = 0.5           # ... going back if the front falls below this x front_counts
+    stub_fade: float = 0.5           # ... going back if the front falls below this x wall ahead
     inside_diag_counts: int = 1000   # an inside corner is also the 45-degree sensor reading this
-    inside_settle_mm: float = 80.0   # ... once the robot has followed this far since a spin
+    inside_settle_mm: float = 80.0   # ... once followed this far since the last place or spin
     inside_stub_back_mm: float = 25.0  # ... then back up this much before turning
     slide_check_mm: float = 40.0     # before an inside corner, a slow slide: look for the wall
     slide_check_deg: float = 25.0    # ... this far, aiming this much towards it
@@ -100,19 +112,24 @@ class DriveParams:
     seek_retries: int = 2            # not found: turn ``seek_turn_deg`` towards it, try again
     seek_turn_deg: float = 12.0
     seek_mm: float = 150.0           # furthest to drive looking for a wall
-    drift_skip_mm: float = 0.0      # the drift: fitted on stretches of following, less this
-    drift_min_mm: float = 80.0       # ... at their start, at least this long
-    drift_prior_mm: float = 300.0    # shrinks the fit towards no drift until there is data
     stall_s: float = 2.0             # wheels still this long while driving: stuck
     lost_mm: float = 200.0           # following with no wall in view this far: lost
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.follow, WallFollowParams):
+            raise TypeError(f"follow must be a WallFollowParams, got {self.follow!r}")
+        if self.follow.rule != "heading":
+            raise ValueError("the corridor driver steers by the encoders: follow.rule must be "
+                             f"'heading', got {self.follow.rule!r}")
 
 
 class CorridorDriver:
     """Moves a robot round the office block for :func:`bard_lab.mission.deliver`, on the
-    Robot API only: follows the block wall on one side, finds the next door or corner with the
-    streaming opening detector (or a wall ahead: an inside corner), measures the opening by
-    holding its course until the wall is back, turns corners, stops in a door, enters and
-    leaves offices, and turns round.
+    Robot API only: follows the block wall on one side with a
+    :class:`bard_lab.behaviors.WallFollower` (which steers, learns the wall's direction and
+    the encoders' drift, and reports openings), judges each opening against what the map says
+    comes next (a door or a corner; a wall ahead: an inside corner), turns corners, stops in a
+    door, enters and leaves offices, and turns round.
 
     Between actions the robot is in the corridor beside the block, facing along it.
     ``trajectory_mm`` collects (t_s, x_mm, y_mm) in the simulator.
@@ -120,11 +137,13 @@ class CorridorDriver:
 
     def __init__(self, robot: Any, world: Any = None, params: DriveParams | None = None) -> None:
         self.robot, self.p = robot, params or DriveParams()
+        self.fp = replace(self.p.follow, cruise_speed_units=self.p.speed_units)
         self.labels: list[str] = []
         self.trajectory_mm: list[tuple[float, float, float]] = []
         self.truth = getattr(robot, "truth", None)
         self.last: Sighting | None = None
-        self.wall_deg = 0.0  # the odometry heading of the wall being followed
+        #: the wall follower of the wall being followed (handed on from wall to wall)
+        self.follower = WallFollower("right", self.fp)
         self.confirmed_mm = 0.0  # from the detection to the confirmation of the last opening
         self.inside_at_wall_end = False  # stopped at an inside corner where the side wall ends
         self.stall_mm = 0.0  # the odometer when it last moved, and since when
@@ -132,20 +151,28 @@ class CorridorDriver:
         self.entered_mm = 0.0  # how far the robot drove into the office it is in
         self.after_inside_turn = False  # just turned an inside corner: a door may start here
         self.inside_stub = False  # an inside corner found by the 45-degree sensor (a stub)
-        self.drift_deg_per_mm = 0.0  # odometry heading drift (unequal wheels), learnt
-        self.raw_deg = 0.0  # the last uncorrected odometry heading
-        self._drift_deg = self._drift_mm = 0.0  # correction so far, odometer when last added
-        self._stretch_start: tuple[float, float] | None = None  # (odometer, raw wall_deg)
-        self._stretch_end: tuple[float, float] | None = None
-        self._sum_turn_deg = self._sum_mm = 0.0  # the drift fit's sums
+        self._followed_from_mm: float | None = None  # odometer where following began (since
+        # the last place or spin)
+
+    @property
+    def wall_deg(self) -> float:
+        """The wall's direction in the encoder heading (degrees counter-clockwise), as the
+        follower has learnt it."""
+        return float(self.follower.wall_heading_deg or 0.0)
+
+    @property
+    def drift_deg_per_mm(self) -> float:
+        """How fast the encoder heading drifts from the true one (unequal wheels), degrees per
+        mm, as the follower has learnt it (the correction is minus this)."""
+        return -self.follower.drift_deg_per_mm
 
     # ---- sensing and bookkeeping -------------------------------------------------------------
-    def _read(self, side: str) -> tuple[int, int, int]:
-        """(side 90, side 45, front) readings."""
+    def _read(self, side: str) -> tuple[list[int], tuple[int, int, int]]:
+        """The 8 readings, and (side 90, side 45, front)."""
         prox = self.robot.proximity()
         s, d = (5, 4) if side == "right" else (0, 1)
         self._record(side)
-        return prox[s], prox[d], max(prox[2], prox[3])
+        return prox, (prox[s], prox[d], max(prox[2], prox[3]))
 
     def _record(self, side: str | None = None) -> None:
         """Log the pose, and what the ground truth shows beside the robot (simulator only)."""
@@ -155,18 +182,20 @@ class CorridorDriver:
             if side is not None:
                 self.labels.append(getattr(t, side))
 
-    def _odometer_mm(self) -> float:
-        left, right = self.robot.wheel_counts()
-        return (left + right) / 2 * khepera.MM_PER_PULSE
+    @staticmethod
+    def _odometer(counts: tuple[int, int]) -> float:
+        return (counts[0] + counts[1]) / 2 * khepera.MM_PER_PULSE
 
-    def _check_time(self, deadline_s: float, doing: str) -> None:
+    def _odometer_mm(self) -> float:
+        return self._odometer(self.robot.wheel_counts())
+
+    def _check_time(self, deadline_s: float, doing: str, travel_mm: float) -> None:
         """Raise when the deadline has passed, or the robot has not gone 2 mm for
         ``stall_s`` while driving (it is pushing against a wall)."""
         now = self.robot.time
         if now > deadline_s:
             self.robot.stop()
             raise DeadlineReached(f"still {doing}", expected="the next place", seen=doing)
-        travel_mm = self._odometer_mm()
         if self.stall_since_s is None or abs(travel_mm - self.stall_mm) > 2.0:
             self.stall_mm, self.stall_since_s = travel_mm, now
         elif now - self.stall_since_s > self.p.stall_s:
@@ -176,101 +205,57 @@ class CorridorDriver:
                 "(pushing against a wall?)", expected="the robot moving", seen="no wheel motion")
 
     def _heading_deg(self) -> float:
-        """The heading from the wheel encoders (odometry), degrees counter-clockwise,
-        corrected for the drift learnt so far (``drift_deg_per_mm`` per mm travelled)."""
-        left, right = self.robot.wheel_counts()
-        odometer_mm = (left + right) / 2 * khepera.MM_PER_PULSE
-        self.raw_deg = math.degrees((right - left) * khepera.MM_PER_PULSE / khepera.WHEEL_BASE_MM)
-        self._drift_deg += self.drift_deg_per_mm * (odometer_mm - self._drift_mm)
-        self._drift_mm = odometer_mm
-        return self.raw_deg + self._drift_deg
+        """The encoder heading now (the follower carries the wall's direction on with it)."""
+        return self.follower.carry(self.robot.wheel_counts())
 
-    def _learn_drift(self, odometer_mm: float) -> None:
-        """Mark where the current stretch of following starts and ends (``wall_deg`` is
-        learnt along it), for the fit of the drift in :meth:`_end_stretch`."""
-        wall_raw = self.wall_deg - self._drift_deg  # the wall's direction in raw odometry
-        if self._stretch_start is None:
-            self._stretch_start = (odometer_mm, wall_raw)
-        self._stretch_end = (odometer_mm, wall_raw)
-
-    def _end_stretch(self) -> None:
-        """The robot is about to change the wall it follows (a spin, a new aim): the change
-        of the learnt wall direction along the stretch just ended, per mm, is the drift of
-        the raw odometry heading. Long stretches are summed into ``drift_deg_per_mm``."""
-        start, end = self._stretch_start, self._stretch_end
-        self._stretch_start = self._stretch_end = None
-        if start is None or end is None:
-            return
-        length_mm = end[0] - start[0] - self.p.drift_skip_mm
-        if length_mm < self.p.drift_min_mm:
-            return
-        # leave out the start of the stretch, where the robot was still settling
-        self._sum_turn_deg += (end[1] - start[1]) * length_mm / (end[0] - start[0])
-        self._sum_mm += length_mm
-        self.drift_deg_per_mm = -self._sum_turn_deg / (self._sum_mm + self.p.drift_prior_mm)
-
-    def _steer(self, aim_deg: float) -> tuple[int, int]:
-        """Speeds that turn the robot to the odometry heading ``aim_deg``."""
-        p = self.p
-        error = (aim_deg - self._heading_deg() + 180.0) % 360.0 - 180.0
-        turn = max(-p.max_turn_units, min(p.max_turn_units, round(p.units_per_deg * error)))
-        return p.speed_units - turn, p.speed_units + turn
-
-    def _aim_deg(self, side: str, reading: int, diagonal: int) -> float:
-        """Where to point: along the wall, turned away from it in proportion to how much
-        the side reading is above the target (towards it when below), within
-        ``max_angle_deg``; fully away when the 45-degree sensor shows the nose closing in
-        (with the side reading near the target too: a door's jamb alone lights the 45)."""
-        p = self.p
-        closing_in = diagonal > p.near_counts and reading > p.target_counts * 3 // 4
-        away = p.max_angle_deg if closing_in else max(
-            -p.max_angle_deg, min(p.max_angle_deg, p.deg_per_count * (reading - p.target_counts)))
-        return self.wall_deg + (away if side == "right" else -away)
+    def _hand_on(self, side: str, turn_deg: float = 0.0) -> WallFollower:
+        """A new follower for the wall on ``side``, starting from the old one's wall direction
+        (turned by ``turn_deg``) and drift: a fresh detector, seeking until the wall is in
+        view."""
+        old = self.follower
+        wall_deg = self._heading_deg() if old.wall_heading_deg is None else self.wall_deg
+        self.follower = WallFollower(side, self.fp, wall_heading_deg=wall_deg + turn_deg,
+                                     drift_deg_per_mm=old.drift_deg_per_mm)
+        self.follower.carry(self.robot.wheel_counts())
+        return self.follower
 
     # ---- the driving loops -----------------------------------------------------------------
     def _follow(self, side: str, deadline_s: float, resume: bool = False,
                 inside: bool = False) -> str:
-        """Follow the wall until an opening starts: "opening" (the detector saw a drop) or
-        "slide" (the side reading slid below ``slide_counts``), or a wall is ahead ("ahead").
-        With ``resume`` (going on after a blip), a side reading already below ``slide_counts``
-        is an opening too: the detector's previous reading was taken before the blip. With
+        """Follow the wall with a (handed-on) :class:`WallFollower` until it reports an
+        opening: "opening" (the detector saw a drop) or "slide" (the side reading slid below
+        its ``slide_counts``), or a wall is ahead ("ahead"). With ``resume`` (going on after an
+        opening judged noise) the same follower goes on, told so, and a side reading below
+        its ``slide_counts`` is an opening (the wall was there just now). With
         ``inside`` (the map has an inside corner next), the 45-degree sensor lit up after
         ``inside_settle_mm`` of following is the end of a short wall ahead ("stub": the side
         wall may go on past the corner, into an office, and the front sensors miss a stub
         that sticks out less than the robot's half width)."""
-        p = self.p
-        detector = OpeningDetector(p.threshold_counts, p.rearm_counts)
-        fed_mm = seen_mm = last_mm = start_mm = self._odometer_mm()
-        first = True
+        p, fp = self.p, self.fp
+        if resume:
+            follower = self.follower
+            follower.dismiss_opening()
+        else:
+            follower = self._hand_on(side)
+        seen_mm: float | None = None
         while True:
-            self._check_time(deadline_s, f"following the wall on the {side}")
-            reading, diagonal, front = self._read(side)
-            now_mm = self._odometer_mm()
-            if front >= p.front_counts:
+            counts = self.robot.wheel_counts()
+            now_mm = self._odometer(counts)
+            self._check_time(deadline_s, f"following the wall on the {side}", now_mm)
+            prox, (reading, diagonal, front) = self._read(side)
+            if self._followed_from_mm is None:
+                self._followed_from_mm = now_mm
+            if seen_mm is None:
+                seen_mm = now_mm
+            if front >= fp.wall_ahead_counts:
                 self.robot.stop()
                 return "ahead"
             if inside and self._stub_ahead(diagonal, now_mm):
                 self.robot.stop()
                 return "stub"
-            settled = resume or now_mm - start_mm >= p.settle_mm  # past a door's jamb
-            if reading < p.slide_counts and (resume or (settled and not first)):
-                # a slow fall the detector missed ("slide"), or still in an opening
-                return "slide"
-            if not settled:
-                pass
-            elif first or now_mm - fed_mm >= p.sample_mm:
-                first, fed_mm = False, now_mm
-                if detector.update(reading):
-                    return "opening"
-            if p.learn_min_counts <= reading < p.learn_max_counts:
-                # the odometry heading drifts (the wheels slip): re-learn where the wall runs
-                # as the average heading over the last ``learn_mm`` of following, while the
-                # wall is near the set-point (so the robot is running along it)
-                weight = min(1.0, (now_mm - last_mm) / p.learn_mm)
-                error = (self._heading_deg() - self.wall_deg + 180.0) % 360.0 - 180.0
-                self.wall_deg += weight * error
-            last_mm = now_mm
-            self._learn_drift(now_mm)
+            speeds = follower.step(prox, counts)
+            if follower.opening:
+                return "slide" if follower.slid else "opening"
             if reading >= p.rearm_counts:
                 seen_mm = now_mm
             elif now_mm - seen_mm > p.lost_mm:
@@ -278,38 +263,41 @@ class CorridorDriver:
                 raise MissionError(
                     f"lost the wall on the {side}: not seen for {p.lost_mm:g} mm",
                     expected=f"the block wall on the {side}", seen=f"side reading {reading}")
-            self.robot.set_speed(*self._steer(self._aim_deg(side, reading, diagonal)))
+            self.robot.set_speed(*speeds)
 
     def _stub_ahead(self, diagonal: int, now_mm: float) -> bool:
         """The 45-degree sensor on the wall side sees a wall end ahead, once the robot has
-        followed ``inside_settle_mm`` since its last spin (before that it may still be
-        turning in towards the wall)."""
-        since = self._stretch_start
+        followed ``inside_settle_mm`` since the last place or spin (before that it may still
+        be turning in towards the wall, or passing a door's far jamb, which lights it too)."""
+        since = self._followed_from_mm
         return diagonal >= self.p.inside_diag_counts and since is not None and (
-            now_mm - since[0] >= self.p.inside_settle_mm)
+            now_mm - since >= self.p.inside_settle_mm)
 
     def _straight(self, side: str, deadline_s: float, max_mm: float, doing: str,
                   until_low: bool = False, towards_deg: float = 0.0,
                   inside: bool = False) -> tuple[str, float]:
-        """Hold the course until the side wall is in view ("wall"; with ``until_low``: until
-        the side reading is below ``low_counts``, "low"), a wall is ahead ("ahead") or
-        ``max_mm`` is driven ("far"), aiming ``towards_deg`` off the wall's direction towards
-        it. Returns why, and the distance driven."""
+        """Hold the course (the follower's :meth:`~bard_lab.behaviors.WallFollower.hold`)
+        until the side wall is in view ("wall"; with ``until_low``: until the side reading is
+        below ``low_counts``, "low"), a wall is ahead ("ahead") or ``max_mm`` is driven
+        ("far"), aiming ``towards_deg`` off the wall's direction towards it. Returns why, and
+        the distance driven."""
         p = self.p
-        start_mm = self._odometer_mm()
-        aim_deg = self.wall_deg + (-towards_deg if side == "right" else towards_deg)
+        start_mm: float | None = None
         while True:
-            self.robot.set_speed(*self._steer(aim_deg))
-            self._check_time(deadline_s, doing)
-            reading, diagonal, front = self._read(side)
-            now_mm = self._odometer_mm()
+            counts = self.robot.wheel_counts()
+            now_mm = self._odometer(counts)
+            if start_mm is None:
+                start_mm = now_mm
+            self.robot.set_speed(*self.follower.hold(counts, towards_deg))
+            self._check_time(deadline_s, doing, now_mm)
+            _, (reading, diagonal, front) = self._read(side)
             gone_mm = now_mm - start_mm
             if inside and self._stub_ahead(diagonal, now_mm):
                 self.robot.stop()
                 return "stub", gone_mm
             side_why = ("low" if reading < p.low_counts else "") if until_low else (
                 "wall" if reading >= p.rearm_counts else "")
-            why = (side_why or ("ahead" if front >= p.front_counts else "")
+            why = (side_why or ("ahead" if front >= self.fp.wall_ahead_counts else "")
                    or ("far" if gone_mm >= max_mm else ""))
             if why:
                 self.robot.stop()
@@ -318,7 +306,8 @@ class CorridorDriver:
     # ---- actions for deliver() ---------------------------------------------------------------
     def start(self, side: str, deadline_s: float) -> None:
         """The robot starts beside its office's door, facing along the block."""
-        self.wall_deg = self._heading_deg()
+        self.follower = WallFollower(side, self.fp)
+        self.follower.carry(self.robot.wheel_counts())  # the wall runs the way it faces
         self._record()
 
     def find_place(self, side: str, node: Node, deadline_s: float) -> Sighting:
@@ -330,9 +319,10 @@ class CorridorDriver:
         ahead can be too short for the front sensors)."""
         p, kind = self.p, node.kind
         inside = kind == "corner" and node.inside
+        self._followed_from_mm = None  # a door's far jamb lights the 45-degree sensor too
         if self.after_inside_turn:
             self.after_inside_turn = False
-            reading, _, _ = self._read(side)
+            _, (reading, _, _) = self._read(side)
             if reading < p.rearm_counts:  # a door starts right after the inside corner
                 sighting = self._measure(side, kind, deadline_s)
                 if sighting is not None:
@@ -342,8 +332,7 @@ class CorridorDriver:
         for _ in range(p.seek_retries):  # the paper's FindWall: turn towards it, go on
             if why != "far":
                 break
-            self._end_stretch()
-            self.wall_deg += -p.seek_turn_deg if side == "right" else p.seek_turn_deg
+            self._turn_wall(-p.seek_turn_deg if side == "right" else p.seek_turn_deg)
             why, _ = self._straight(side, deadline_s, p.seek_mm, "looking for the wall",
                                     towards_deg=p.seek_angle_deg)
         if why == "far":
@@ -362,7 +351,7 @@ class CorridorDriver:
                 # the map has no inside corner here: a door's jamb or the corridor's far
                 # wall is ahead, so turn a little away from the wall side and go on
                 clearings, why, resume = clearings + 1, "", False
-                self.wall_deg += p.clear_deg if side == "right" else -p.clear_deg
+                self._turn_wall(p.clear_deg if side == "right" else -p.clear_deg)
                 self._turn_to(self.wall_deg)
                 continue
             if inside and found == "slide":
@@ -447,7 +436,7 @@ class CorridorDriver:
             else:
                 self._creep(side, deadline_s)
             self.inside_at_wall_end = self.inside_stub = False
-            self.wall_deg -= 90.0 * clockwise
+            self._turn_wall(-90.0 * clockwise)
             self.after_inside_turn = True
             seen = set(self.labels)
             self._turn_to(self.wall_deg)
@@ -457,14 +446,20 @@ class CorridorDriver:
             back_mm = sighting.gap_mm - self.confirmed_mm  # driven since the confirmation
             self.robot.move_forward(self.p.corner_advance_mm - back_mm, self.p.speed_units)
             self._record(side)
-            self.wall_deg += 90.0 * clockwise
+            self._turn_wall(90.0 * clockwise)
         self._turn_to(self.wall_deg)
         self._record(side)
         return set(self.labels)
 
+    def _turn_wall(self, turn_deg: float) -> None:
+        """The wall to follow next runs ``turn_deg`` from the last one (counter-clockwise)."""
+        self.follower.carry(self.robot.wheel_counts())
+        self.follower.wall_heading_deg = self.wall_deg + turn_deg
+        self._followed_from_mm = None
+
     def _turn_to(self, heading_deg: float) -> None:
         """Spin on the spot to the odometry heading ``heading_deg`` (the shorter way)."""
-        self._end_stretch()  # the wall beside may change: a new stretch for the drift fit
+        self._followed_from_mm = None  # the wall beside may change
         turn = (heading_deg - self._heading_deg() + 180.0) % 360.0 - 180.0
         if turn > 0:
             self.robot.turn_left(turn, self.p.speed_units)
@@ -481,11 +476,11 @@ class CorridorDriver:
         start_mm = self._odometer_mm()
         self.robot.set_speed(p.speed_units // 2, p.speed_units // 2)
         while True:
-            reading, _, front = self._read(side)
+            _, (reading, _, front) = self._read(side)
             if front >= p.inside_stop_counts:
                 break
-            self._check_time(deadline_s, "creeping up to an inside corner")
-            if front < p.front_counts * p.stub_fade:
+            self._check_time(deadline_s, "creeping up to an inside corner", self._odometer_mm())
+            if front < self.fp.wall_ahead_counts * p.stub_fade:
                 self.robot.stop()
                 self.robot.move_forward(-(self._odometer_mm() - start_mm), p.speed_units)
                 break
@@ -514,7 +509,7 @@ class CorridorDriver:
         start_mm = self._odometer_mm()
         self.robot.set_speed(p.speed_units, p.speed_units)
         while self._odometer_mm() - start_mm < p.enter_mm:
-            self._check_time(deadline_s, "entering an office")
+            self._check_time(deadline_s, "entering an office", self._odometer_mm())
             prox = self.robot.proximity()
             self._record()
             if max(prox[2], prox[3]) >= p.office_wall_counts:
@@ -530,6 +525,6 @@ class CorridorDriver:
 
     def turn_round(self, side: str, deadline_s: float) -> None:
         """Turn 180 degrees in the corridor; the block is then on ``side``."""
-        self.wall_deg += 180.0
+        self._hand_on(side, 180.0)
         self._turn_to(self.wall_deg)
         self._record()

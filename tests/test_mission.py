@@ -525,7 +525,30 @@ def test_the_driver_measures_the_odometry_drift_of_unequal_wheels():
     assert true_deg_per_mm < -0.03
     assert abs(driver.drift_deg_per_mm - true_deg_per_mm) < 0.005
     with sim_robot("bard", 0, 101, "cw") as robot:
-        blind = CorridorDriver(robot, robot.world, replace(DriveParams(), drift_prior_mm=1e12))
+        params = DriveParams()
+        blind = CorridorDriver(robot, robot.world,
+                               replace(params, follow=replace(params.follow, drift_learn_mm=1e12)))
         with pytest.raises(MissionError):
             deliver(robot, mail, 101, "cw", driver=blind)
     assert blind.drift_deg_per_mm == pytest.approx(0.0, abs=1e-9)
+
+
+def test_the_driver_follows_with_the_lessons_wall_follower():
+    """CorridorDriver's following is behaviors.WallFollower with the mission's numbers; a
+    follower that does not steer by the encoders is refused with a clear error."""
+    from dataclasses import replace
+
+    from bard_lab.behaviors import WallFollower, WallFollowParams
+    from bard_lab.corridor import MISSION_FOLLOW, CorridorDriver, DriveParams
+
+    with sim_robot("bard", 1, 101, "cw") as robot:
+        driver = CorridorDriver(robot, robot.world, DriveParams(speed_units=6))
+        log = deliver(robot, [102], 101, "cw", driver=driver)
+        assert isinstance(driver.follower, WallFollower)
+        assert driver.follower.params == replace(MISSION_FOLLOW, cruise_speed_units=6)
+        assert driver.follower.steps > 0
+    assert log.deliveries == [(102, 1)]
+    with pytest.raises(ValueError, match="rule must be 'heading'"):
+        DriveParams(follow=replace(WallFollowParams(), rule="paper"))
+    with pytest.raises(TypeError, match="follow must be a WallFollowParams"):
+        DriveParams(follow={"rule": "heading"})
