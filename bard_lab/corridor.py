@@ -4,7 +4,7 @@
 :class:`CorridorDriver` does the driving, one place at a time, on the Robot API only, so it runs
 on the simulator and on a Khepera over the serial link alike.
 
-Following the wall is the lesson's own follower, :class:`bard_lab.behaviors.WallFollower`
+Following the wall is the lesson's own follower, :class:`bard_lab.follower.WallFollower`
 with the heading rule, run in the driver's loop one step per proximity read (its numbers for
 the mission are :data:`MISSION_FOLLOW`, ``DriveParams.follow``): it steers to an odometry
 heading, the wall's direction turned towards or away from the wall in proportion to the side
@@ -12,8 +12,8 @@ reading's error; it learns that direction as the mean heading while following, a
 encoders' drift (unequal wheels) as the rate it moves at; and it reports openings (the paper's
 drop of the side reading, McClarigan & Harlan, BARD (2000), or a slide below its
 ``slide_counts``). Across an opening, and wherever the driver moves without a wall to follow,
-the same follower holds the course (:meth:`~bard_lab.behaviors.WallFollower.hold`) or carries
-its wall direction on by the drift (:meth:`~bard_lab.behaviors.WallFollower.carry`); at a
+the same follower holds the course (:meth:`~bard_lab.follower.WallFollower.hold`) or carries
+its wall direction on by the drift (:meth:`~bard_lab.follower.WallFollower.carry`); at a
 corner its wall direction turns by exactly 90 degrees and it is handed on to the next wall.
 
 What this module adds is what needs the map. An opening is confirmed when the side reading is
@@ -42,7 +42,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from . import khepera
-from .behaviors import WallFollower, WallFollowParams
+from .follower import WallFollower, WallFollowParams
 from .mission_types import DeadlineReached, MissionError, Sighting
 from .topomap import Node
 
@@ -79,7 +79,7 @@ MISSION_FOLLOW = WallFollowParams(
 class DriveParams:
     """Every number of the corridor driver, in sensor counts, Khepera speed units, mm and
     degrees (see the module docstring for how they are used). The wall following itself is
-    :class:`bard_lab.behaviors.WallFollower` with ``follow`` (its ``cruise_speed_units`` is
+    :class:`bard_lab.follower.WallFollower` with ``follow`` (its ``cruise_speed_units`` is
     replaced by ``speed_units``). Change one with ``DriveParams(low_counts=90)`` or
     ``dataclasses.replace(params, ...)``."""
 
@@ -126,7 +126,7 @@ class DriveParams:
 class CorridorDriver:
     """Moves a robot round the office block for :func:`bard_lab.mission.deliver`, on the
     Robot API only: follows the block wall on one side with a
-    :class:`bard_lab.behaviors.WallFollower` (which steers, learns the wall's direction and
+    :class:`bard_lab.follower.WallFollower` (which steers, learns the wall's direction and
     the encoders' drift, and reports openings), judges each opening against what the map says
     comes next (a door or a corner; a wall ahead: an inside corner), turns corners, stops in a
     door, enters and leaves offices, and turns round.
@@ -276,7 +276,7 @@ class CorridorDriver:
     def _straight(self, side: str, deadline_s: float, max_mm: float, doing: str,
                   until_low: bool = False, towards_deg: float = 0.0,
                   inside: bool = False) -> tuple[str, float]:
-        """Hold the course (the follower's :meth:`~bard_lab.behaviors.WallFollower.hold`)
+        """Hold the course (the follower's :meth:`~bard_lab.follower.WallFollower.hold`)
         until the side wall is in view ("wall"; with ``until_low``: until the side reading is
         below ``low_counts``, "low"), a wall is ahead ("ahead") or ``max_mm`` is driven
         ("far"), aiming ``towards_deg`` off the wall's direction towards it. Returns why, and
