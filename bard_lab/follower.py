@@ -56,6 +56,8 @@ class WallFollowParams:
     - ``cruise_speed_units``: forward speed of both wheels when going straight.
     - ``turn_delta_units``: largest wheel-speed difference of a steering turn.
 
+    ``rule``: which wall-following rule steps the robot (:data:`RULES`).
+
     Wall following, ``rule="heading"`` (the default; see :class:`WallFollower`): the paper's
     too-close/too-far idea, steering to a heading measured by the wheel encoders:
 
@@ -89,6 +91,9 @@ class WallFollowParams:
       learns this robot's motor imperfection (so the reading settles at the set-point).
     - ``settle_steps``: after the wall comes back, the drift term waits this many steps (the
       reading is still rising past the wall's end, which is not the robot closing in).
+    - ``recover_steps`` / ``recover_kp_max_units``: for this many steps after the wall comes
+      back the too-close term may reach this instead of ``kp_max_units`` (to pull out of the
+      approach to a new wall).
     - ``diag_too_close_counts`` / ``nose_turn_units``: the 45 degree sensor on the wall side
       above this (the nose closing in, or a door's far jamb) adds this turn away, in every state.
     - ``saturated_counts`` / ``saturated_turn_units``: at or above this the side reading says
