@@ -40,13 +40,13 @@ from dataclasses import dataclass, field, replace
 from . import khepera
 from .errors import MotionTimeout
 from .follower import (  # the controller and its numbers; re-exported here
-    _SIX,
+    FRONT_AND_SIDES,
     RULES,
     SIDES,
     WallFollower,
     WallFollowParams,
-    _front,
-    _side,
+    check_side,
+    front_reading,
     odometry_heading_deg,
     opposite,
     side_sensors,
@@ -166,7 +166,7 @@ def follow_wall(
         >>> r.reason, round(r.distance_mm)                                # doctest: +SKIP
         ('opening', 212)
     """
-    side = _side(side)
+    side = check_side(side)
     unknown = set(until) - STOP_REASONS
     if isinstance(until, str) or unknown:
         raise ValueError(
@@ -267,7 +267,7 @@ def cross_opening(
         nonlocal seen_ahead
         if on_step is not None:
             on_step(sample)
-        seen_ahead = _front(sample.proximity) >= p.corner_ahead_counts
+        seen_ahead = front_reading(sample.proximity) >= p.corner_ahead_counts
         return seen_ahead
 
     r = follow_wall(robot, side, until={"wall_back"}, max_mm=p.door_max_gap_mm,
@@ -315,13 +315,13 @@ def _back_off(robot: Robot, p: WallFollowParams) -> None:
     """Back up while a front sensor reads above ``inside_stop_counts``, at most
     ``inside_back_off_mm``."""
     start = robot.wheel_counts()
-    if _front(robot.proximity()) <= p.inside_stop_counts:
+    if front_reading(robot.proximity()) <= p.inside_stop_counts:
         return
     limit_s = robot.time + 3.0 * p.inside_back_off_mm / khepera.units_to_mm_s(
         p.move_speed_units) + 1.0
     try:
         robot.set_speed(-p.move_speed_units, -p.move_speed_units)
-        while (_front(robot.proximity()) > p.inside_stop_counts
+        while (front_reading(robot.proximity()) > p.inside_stop_counts
                and _distance(start, robot.wheel_counts()) < p.inside_back_off_mm):
             if robot.time > limit_s:
                 raise MotionTimeout("backing off an inside corner stalled (a wall behind?)")
@@ -360,7 +360,7 @@ def turn_corner(
         >>> r.found_wall                                                  # doctest: +SKIP
         True
     """
-    side = _side(side)
+    side = check_side(side)
     p = params if params is not None else WallFollowParams()
     if kind not in ("outside", "inside"):
         raise ValueError(f"corner kind must be 'outside' or 'inside', got {kind!r}")
@@ -383,7 +383,7 @@ def turn_corner(
             _spin(robot, side, p.corner_turn_deg + heading_error_deg, p.move_speed_units)
     else:
         prox = robot.proximity()
-        if _front(prox) < p.inside_stop_counts:
+        if front_reading(prox) < p.inside_stop_counts:
             # creep up slowly (at the cruise speed one step could go too far)
             creep = replace(p, wall_ahead_counts=p.inside_stop_counts,
                             cruise_speed_units=p.move_speed_units,
@@ -451,7 +451,7 @@ def follow_block(
         >>> [e.kind for e in run.places][:3]                    # doctest: +SKIP
         ['corner', 'door', 'corner']
     """
-    side = _side(side)
+    side = check_side(side)
     p = params if params is not None else WallFollowParams()
     end_s = robot.time + max_s
     start = robot.wheel_counts()
@@ -516,7 +516,7 @@ def turn_around(robot: Robot, side: str, params: WallFollowParams | None = None)
         >>> turn_around(robot, "right")    # doctest: +SKIP
         'left'
     """
-    side = _side(side)
+    side = check_side(side)
     p = params if params is not None else WallFollowParams()
     _spin(robot, opposite(side), 180.0, p.move_speed_units)
     return opposite(side)
@@ -552,7 +552,7 @@ def enter_office(
         >>> robot.truth().office                     # doctest: +SKIP
         102
     """
-    side = _side(side)
+    side = check_side(side)
     p = params if params is not None else WallFollowParams()
     ahead = p.door_centre_mm - float(travelled_mm)
     if ahead != 0:
@@ -568,7 +568,7 @@ def enter_office(
         while True:
             done = _distance(start, robot.wheel_counts())
             prox = robot.proximity()
-            if _front(prox) >= p.office_wall_counts:
+            if front_reading(prox) >= p.office_wall_counts:
                 reached = True
                 break
             if done >= p.enter_max_mm:
@@ -641,11 +641,11 @@ def find_wall(
         >>> find_wall(robot, "right").found      # doctest: +SKIP
         True
     """
-    side = _side(side)
+    side = check_side(side)
     p = params if params is not None else WallFollowParams()
 
     def in_view(prox: Sequence[int]) -> bool:
-        return max(prox[_SIX]) >= p.wall_seen_counts
+        return max(prox[FRONT_AND_SIDES]) >= p.wall_seen_counts
 
     prox = tuple(robot.proximity())
     steps = 0
@@ -662,8 +662,9 @@ def find_wall(
     if align:
         sensor, _diag = side_sensors(side)
         for _ in range(round(360 / p.align_step_deg)):
-            if (_front(prox) < p.wall_ahead_counts
-                    and prox[sensor] == max(prox[_SIX]) and prox[sensor] >= p.wall_seen_counts):
+            if (front_reading(prox) < p.wall_ahead_counts
+                    and prox[sensor] == max(prox[FRONT_AND_SIDES])
+                    and prox[sensor] >= p.wall_seen_counts):
                 break
             _spin(robot, opposite(side), p.align_step_deg, p.move_speed_units)
             prox = tuple(robot.proximity())

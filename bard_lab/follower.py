@@ -29,10 +29,13 @@ from . import khepera
 from .detect import OpeningDetector
 
 __all__ = [
+    "FRONT_AND_SIDES",
     "RULES",
     "SIDES",
     "WallFollowParams",
     "WallFollower",
+    "check_side",
+    "front_reading",
     "odometry_heading_deg",
     "opposite",
     "side_sensors",
@@ -296,7 +299,10 @@ class WallFollowParams:
         return self.opening_threshold_counts if self.rearm_counts is None else self.rearm_counts
 
 
-def _side(side: object) -> str:
+def check_side(side: object) -> str:
+    """``side`` itself if it is ``"left"`` or ``"right"``; ValueError naming it otherwise.
+
+    Example: ``check_side("left") == "left"``."""
     if side not in SIDES:
         raise ValueError(f"side must be 'left' or 'right', got {side!r}")
     return str(side)
@@ -304,22 +310,24 @@ def _side(side: object) -> str:
 
 def opposite(side: str) -> str:
     """The other side. Example: ``opposite("left") == "right"``."""
-    return "right" if _side(side) == "left" else "left"
+    return "right" if check_side(side) == "left" else "left"
 
 
 def side_sensors(side: str) -> tuple[int, int]:
     """(90 degree, 45 degree) sensor indices on ``side``: right (5, 4), left (0, 1)."""
-    if _side(side) == "right":
+    if check_side(side) == "right":
         return khepera.RIGHT_SIDE, khepera.RIGHT_DIAGONAL
     return khepera.LEFT_SIDE, khepera.LEFT_DIAGONAL
 
 
 #: The six front and side sensors (left 90 ... right 90), as a slice of the readings.
-_SIX = slice(khepera.LEFT_SIDE, khepera.RIGHT_SIDE + 1)
+FRONT_AND_SIDES = slice(khepera.LEFT_SIDE, khepera.RIGHT_SIDE + 1)
 
 
-def _front(readings: Sequence[float]) -> float:
-    """The larger of the two front sensors' readings (a wall ahead)."""
+def front_reading(readings: Sequence[float]) -> float:
+    """The larger of the two front sensors' readings (a wall ahead).
+
+    Example: ``front_reading([0, 0, 120, 340, 0, 0, 0, 0]) == 340``."""
     return max(readings[khepera.FRONT_LEFT], readings[khepera.FRONT_RIGHT])
 
 
@@ -421,7 +429,7 @@ class WallFollower:
     def __init__(self, side: str, params: WallFollowParams | None = None,
                  wall_heading_deg: float | None = None,
                  drift_deg_per_mm: float = 0.0) -> None:
-        self.side = _side(side)
+        self.side = check_side(side)
         self.params = params if params is not None else WallFollowParams()
         self.sensor, self.diag_sensor = side_sensors(self.side)
         if wall_heading_deg is not None and not (
@@ -525,8 +533,8 @@ class WallFollower:
             # that is not the robot closing in, so the drift term waits
             self._settle = p.settle_steps
             self._recover = p.recover_steps
-        self.wall_ahead = _front(values) >= p.wall_ahead_counts
-        self.slow = p.slow_ahead_counts is not None and _front(values) >= p.slow_ahead_counts
+        self.wall_ahead = front_reading(values) >= p.wall_ahead_counts
+        self.slow = p.slow_ahead_counts is not None and front_reading(values) >= p.slow_ahead_counts
         diag = values[self.diag_sensor]
         if p.rule == "heading":
             turn = self._heading_turn(side, diag, ds_mm)
