@@ -10,8 +10,8 @@ The wall follower keeps that rule (above the set-point between the too-far and t
 limits, turn away; below it, the robot has drifted off: turn back), and by default
 (``rule="heading"``) measures the robot's angle to the wall with the wheel encoders rather
 than from the side reading's trend, which the sensor's steep, saturating response makes a poor
-guide; ``rule="paper"`` is the readings-only form and ``rule="bang_bang"`` the rule word for
-word (see :class:`WallFollower` and docs/behaviors.md for how they compare).
+guide; ``rule="paper"`` is the readings-only form and ``rule="bang_bang"`` takes the limits
+literally, with fixed turns (see :class:`WallFollower` and docs/behaviors.md for how they compare).
 
 The controller itself, :class:`WallFollower`, and :class:`WallFollowParams` live in
 :mod:`bard_lab.follower` (re-exported here); this module runs them on a robot and builds the
@@ -635,7 +635,10 @@ def find_wall(
     the paper; left for ``"left"``) and moves ``find_step_mm`` plus ``find_step_growth_mm``
     per step already taken. With ``align``, it then turns in ``align_step_deg`` steps, away
     from the wall, until the wall is on ``side`` (the 90 degree sensor is the strongest of the
-    six and no front sensor reads ``wall_ahead_counts``), ready for :func:`follow_wall`.
+    six and no front sensor reads ``wall_ahead_counts``); then, unless ``align_scan_deg`` is 0,
+    it scans ``align_scan_deg`` either way for the side reading's peak and turns back from it
+    by ``align_peak_right_deg`` / ``align_peak_left_deg``, so it ends parallel to the wall,
+    ready for :func:`follow_wall`.
 
     Example:
         >>> find_wall(robot, "right").found      # doctest: +SKIP

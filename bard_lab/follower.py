@@ -1,8 +1,10 @@
 """The wall follower: the controller that keeps the robot beside a wall, and all its numbers.
 
-After McClarigan & Harlan, BARD (2000): keep the side reading near a set-point between a
-*too-far* and a *too-close* limit, turning away above it and back when the robot has drifted
-off, and watch for the fast fall of the reading that is a door or a corner. This module holds
+After McClarigan & Harlan, BARD (2000): turn away from the wall when the side reading passes
+a *too-close* limit, turn back when the robot has drifted off, and watch for the fast fall of
+the reading that is a door or a corner. Here the reading is kept near a set-point between that
+limit and a *too-far* limit (the too-far limit is the kit's; the paper has only the
+too-close one). This module holds
 the controller alone, :class:`WallFollower` (``step(readings, wheel_counts) -> (left,
 right)``, usable inside anyone's control loop), and :class:`WallFollowParams`, every tunable
 number of the follower and of the behaviours built on it (:mod:`bard_lab.behaviors`, which
@@ -55,14 +57,17 @@ class WallFollowParams:
     - ``period_s``: shortest control step (robot time; the loop sleeps to fill it). With the
       default 10 units (80 mm/s) a step is about 10 mm of travel, which makes a door's edge a
       drop of several hundred counts from one step to the next.
-    - ``reads_per_step``: proximity reads (N commands) averaged per step, to halve the noise.
+    - ``reads_per_step``: proximity reads (N commands) averaged per step, to cut the noise (2
+      reads halve its variance).
     - ``cruise_speed_units``: forward speed of both wheels when going straight.
     - ``turn_delta_units``: largest wheel-speed difference of a steering turn.
 
     ``rule``: which wall-following rule steps the robot (:data:`RULES`).
 
     Wall following, ``rule="heading"`` (the default; see :class:`WallFollower`): the paper's
-    too-close/too-far idea, steering to a heading measured by the wheel encoders:
+    too-close/too-far idea, steering to a heading measured by the wheel encoders. The
+    set-point, ``saturated_counts`` and ``diag_too_close_counts`` are the ones listed under
+    ``rule="paper"`` below; its own numbers:
 
     - ``deg_per_count`` / ``max_angle_deg``: how far from the wall's direction to aim, per
       count the side reading is above the set-point (away) or below it (towards), at most
@@ -82,9 +87,10 @@ class WallFollowParams:
 
     Wall following, ``rule="paper"`` (readings only, no encoders):
 
-    - ``too_close_counts`` / ``too_far_counts``: the paper's limits on the side (90 degree)
-      reading. The robot keeps the reading at the set-point, the middle of the two (or
-      ``set_point_counts`` if given); above it is "too close" and turns away, the more the
+    - ``too_close_counts`` / ``too_far_counts``: the limits on the side (90 degree) reading
+      (the too-close one is the paper's, the too-far one the kit's). Both graded rules keep
+      the reading at the set-point, the middle of the two (or ``set_point_counts`` if given);
+      in this rule, above it is "too close" and turns away, the more the
       further above (``kp_units_per_count`` per count, at most ``kp_max_units``); below it
       turns back.
     - ``kd_units_per_count`` and ``drift_steps``: the drift term: the change of the side reading
@@ -123,9 +129,11 @@ class WallFollowParams:
       away, so the reading slid down in steps each below the threshold); None: off. The
       detector itself keeps its exact definition (``slid`` tells the two apart).
     - ``seek_turn_units``: while seeking the wall (a new follower), bend towards the wall side
-      by this many units on one wheel (0: straight on).
+      by this many units on one wheel (0: straight on). ``rule="paper"`` and ``"bang_bang"``
+      only (the heading rule aims ``seek_angle_deg``).
     - ``hold_steps``: across an opening, steer the mean turn of the last this many steps of
-      following (the motors' bias); 0: straight on.
+      following (the motors' bias); 0: straight on. ``rule="paper"`` and ``"bang_bang"`` only
+      (the heading rule holds the wall's direction).
     - ``wall_ahead_counts``: a front sensor (2 or 3) at or above this: a wall ahead (an inside
       corner, or the end of the corridor).
     - ``slow_ahead_counts``: a front sensor at or above this: something ahead, so the follower
@@ -142,7 +150,8 @@ class WallFollowParams:
       the reading, not a place).
     - ``corner_advance_mm``: from the detection at an outside corner to the turn.
     - ``corner_turn_deg``: the spin at a corner (both kinds; 89 allows for the spin's
-      overshoot of about a degree).
+      overshoot of about a degree) when :func:`turn_corner` has no follower of the old wall;
+      with one, it spins by the encoders to 90 degrees from that wall's learnt direction.
     - ``reacquire_max_mm``: after a turn, how far it may drive looking for the new wall.
     - ``inside_back_off_mm``: at an inside corner, if a front sensor reads above
       ``inside_stop_counts`` (it came in too close), it backs up until it does not, at most
@@ -287,8 +296,9 @@ class WallFollowParams:
 
     @property
     def set_point(self) -> float:
-        """The side reading the paper rule keeps (counts): ``set_point_counts``, or the middle
-        of ``too_far_counts`` and ``too_close_counts``."""
+        """The side reading the graded rules (``"heading"`` and ``"paper"``) keep (counts):
+        ``set_point_counts``, or the middle of ``too_far_counts`` and ``too_close_counts``
+        (760 and 1000 by default: 880)."""
         if self.set_point_counts is not None:
             return float(self.set_point_counts)
         return (self.too_close_counts + self.too_far_counts) / 2
@@ -356,7 +366,7 @@ def odometry_heading_deg(wheel_counts: Sequence[int]) -> float:
 
 # ---- wall following -----------------------------------------------------------------------
 class WallFollower:
-    """The wall follower as a controller: ``step(readings) -> (left, right)`` speeds.
+    """The wall follower as a controller: ``step(readings, wheel_counts) -> (left, right)``.
 
     Feed it the 8 proximity readings of each control step (and, for the default rule, the
     wheel encoder counts) and send the speeds it returns; it runs the opening detector
@@ -389,7 +399,7 @@ class WallFollower:
       nose closing in;
 
     limited to ``turn_delta_units`` and dithered into whole speed units. ``rule="bang_bang"``
-    is the paper's rule word for word (fixed turns at the too-close and too-far limits).
+    takes the limits literally: fixed turns at the too-close and too-far limits.
 
     State after each step:
 

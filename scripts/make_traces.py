@@ -99,8 +99,8 @@ TRACES = (
          "An L-shaped block: outside corners, and an inside corner (B) where a wall comes up "
          "ahead instead of ending. The wall follower reports every place in order, but the "
          "side reading does not fall at an inside corner (the front sensors find it), so the "
-         "detector misses B each lap and its recall is lower here; the robot brushes the "
-         "walls of the inside corner once while turning there (two samples of `contact`)."),
+         "detector misses B each lap and its recall is lower here. In this recording the "
+         "robot does not touch a wall (`contact` 0)."),
     Spec("ir_sweep_front.csv",
          "--robot sim --behavior manual --side right --world data/worlds/calibration_wall.json "
          "--seed 0 --seconds 7 --pose 28.5 500 180 --speed -1 -1 --period 0.02",
