@@ -291,8 +291,14 @@ class WallFollowParams:
             raise ValueError("align_scan_step_deg must be > 0")
         if self.align_step_deg <= 0:
             raise ValueError("align_step_deg must be > 0")
-        if self.find_max_steps < 1:
-            raise ValueError("find_max_steps must be >= 1")
+        for name, least in (("find_max_steps", 1), ("drift_steps", 1), ("reads_per_step", 1),
+                            ("hold_steps", 0), ("confirm_steps", 0), ("settle_steps", 0),
+                            ("recover_steps", 0), ("max_turn_steps", 0)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise TypeError(f"{name} must be a whole number of steps, got {value!r}")
+            if value < least:
+                raise ValueError(f"{name} must be >= {least}, got {value}")
 
     @property
     def set_point(self) -> float:
@@ -551,7 +557,7 @@ class WallFollower:
         elif self.state == "following":
             turn = self._follow(side, diag)
             self._history = [*self._history[-p.drift_steps:], float(side)]
-            self._turns = [*self._turns[-p.hold_steps + 1:], turn] if p.hold_steps else []
+            self._turns = [*self._turns, turn][-p.hold_steps:] if p.hold_steps else []
             self._carry = 0.0
         elif self.state == "opening":
             self._history = []

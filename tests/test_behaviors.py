@@ -204,6 +204,13 @@ def test_speeds_stay_in_range_and_whole_units(params):
             assert abs(left - base) + abs(right - base) <= P.turn_delta_units
 
 
+def test_paper_rule_holds_the_mean_of_the_last_hold_steps_turns():
+    f = WallFollower("right", replace(PAPER, hold_steps=1))
+    for v in [880, 1010, 900, 1023, 870] * 10:
+        f.step(readings("right", v))
+    assert len(f._turns) == 1          # only the last turn, not every one
+
+
 @BOTH
 def test_follower_slows_when_something_is_ahead(params):
     f = WallFollower("right", params)
@@ -350,6 +357,12 @@ def test_bad_arguments():
         replace(P, turn_delta_units=P.cruise_speed_units + 1)
     with pytest.raises(ValueError):
         replace(P, corner_advance_mm=-1)
+    for name, bad in (("drift_steps", 0), ("reads_per_step", 0), ("hold_steps", -1),
+                      ("confirm_steps", -5), ("find_max_steps", 0)):
+        with pytest.raises(ValueError, match=name):
+            replace(P, **{name: bad})
+    with pytest.raises(TypeError, match="drift_steps"):
+        replace(P, drift_steps=2.5)
     assert opposite("left") == "right" and opposite("right") == "left"
     with pytest.raises(ValueError):
         opposite("front")
