@@ -47,6 +47,7 @@ from .follower import (  # the controller and its numbers; re-exported here
     WallFollowParams,
     check_side,
     front_reading,
+    heading_difference_deg,
     odometry_heading_deg,
     opposite,
     side_sensors,
@@ -304,29 +305,42 @@ def _spin(robot: Robot, towards: str, degrees: float, speed: int) -> None:
 
 def _spin_to(robot: Robot, heading_deg: float, speed: int) -> None:
     """Spin on the spot to the odometry heading ``heading_deg`` (the shorter way)."""
-    turn = (heading_deg - odometry_heading_deg(robot.wheel_counts()) + 180.0) % 360.0 - 180.0
+    turn = heading_difference_deg(heading_deg, odometry_heading_deg(robot.wheel_counts()))
     if turn > 0:
         robot.turn_left(turn, speed)
     elif turn < 0:
         robot.turn_right(-turn, speed)
 
 
+def _drive_until(robot: Robot, speed_units: int, max_mm: float, slack_s: float,
+                 done: Callable[[Sequence[int]], bool], doing: str) -> bool:
+    """Drive straight at ``speed_units`` (negative: backwards) until ``done(proximity)`` or
+    ``max_mm`` of travel; stopped on return. True if ``done`` ended it. MotionTimeout if it
+    takes three times as long as it should, plus ``slack_s`` (blocked by a wall?)."""
+    start = robot.wheel_counts()
+    if done(robot.proximity()):
+        return True  # already there: no need to drive
+    limit_s = robot.time + 3.0 * max_mm / khepera.units_to_mm_s(abs(speed_units)) + slack_s
+    try:
+        robot.set_speed(speed_units, speed_units)
+        while True:
+            if done(robot.proximity()):
+                return True
+            driven = _distance(start, robot.wheel_counts())
+            if driven >= max_mm:
+                return False
+            if robot.time > limit_s:
+                raise MotionTimeout(f"{doing} stalled after {driven:.0f} mm (blocked by a wall?)")
+    finally:
+        robot.stop()
+
+
 def _back_off(robot: Robot, p: WallFollowParams) -> None:
     """Back up while a front sensor reads above ``inside_stop_counts``, at most
     ``inside_back_off_mm``."""
-    start = robot.wheel_counts()
-    if front_reading(robot.proximity()) <= p.inside_stop_counts:
-        return
-    limit_s = robot.time + 3.0 * p.inside_back_off_mm / khepera.units_to_mm_s(
-        p.move_speed_units) + 1.0
-    try:
-        robot.set_speed(-p.move_speed_units, -p.move_speed_units)
-        while (front_reading(robot.proximity()) > p.inside_stop_counts
-               and _distance(start, robot.wheel_counts()) < p.inside_back_off_mm):
-            if robot.time > limit_s:
-                raise MotionTimeout("backing off an inside corner stalled (a wall behind?)")
-    finally:
-        robot.stop()
+    _drive_until(robot, -p.move_speed_units, p.inside_back_off_mm, 1.0,
+                 lambda prox: front_reading(prox) <= p.inside_stop_counts,
+                 "backing off an inside corner")
 
 
 def turn_corner(
@@ -559,25 +573,9 @@ def enter_office(
         robot.move_forward(ahead, p.move_speed_units)  # backwards if it overshot
     _spin(robot, side, 90.0, p.move_speed_units)
     start = robot.wheel_counts()
-    reached = False
-    speed = p.move_speed_units
-    # three times as long as the drive should take, then give up (blocked by a jamb?)
-    limit_s = robot.time + 3.0 * p.enter_max_mm / khepera.units_to_mm_s(speed) + 2.0
-    try:
-        robot.set_speed(speed, speed)
-        while True:
-            done = _distance(start, robot.wheel_counts())
-            prox = robot.proximity()
-            if front_reading(prox) >= p.office_wall_counts:
-                reached = True
-                break
-            if done >= p.enter_max_mm:
-                break
-            if robot.time > limit_s:
-                raise MotionTimeout(
-                    f"entering the office stalled after {done:.0f} mm (blocked by a wall?)")
-    finally:
-        robot.stop()
+    reached = _drive_until(robot, p.move_speed_units, p.enter_max_mm, 2.0,
+                           lambda prox: front_reading(prox) >= p.office_wall_counts,
+                           "entering the office")
     return OfficeVisit(side, _distance(start, robot.wheel_counts()), reached)
 
 

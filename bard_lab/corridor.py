@@ -42,7 +42,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from . import khepera
-from .follower import WallFollower, WallFollowParams
+from .follower import WallFollower, WallFollowParams, heading_difference_deg
 from .mission_types import DeadlineReached, MissionError, Sighting
 from .topomap import Node
 
@@ -460,7 +460,7 @@ class CorridorDriver:
     def _turn_to(self, heading_deg: float) -> None:
         """Spin on the spot to the odometry heading ``heading_deg`` (the shorter way)."""
         self._followed_from_mm = None  # the wall beside may change
-        turn = (heading_deg - self._heading_deg() + 180.0) % 360.0 - 180.0
+        turn = heading_difference_deg(heading_deg, self._heading_deg())
         if turn > 0:
             self.robot.turn_left(turn, self.p.speed_units)
         elif turn < 0:

@@ -38,6 +38,7 @@ __all__ = [
     "WallFollower",
     "check_side",
     "front_reading",
+    "heading_difference_deg",
     "odometry_heading_deg",
     "opposite",
     "side_sensors",
@@ -360,6 +361,14 @@ def _check_readings(readings: Sequence[object]) -> list[int]:
     return values  # type: ignore[return-value]
 
 
+def heading_difference_deg(to_deg: float, from_deg: float) -> float:
+    """The turn from heading ``from_deg`` to ``to_deg``, the shorter way: degrees in
+    [-180, 180), positive counter-clockwise.
+
+    Example: ``heading_difference_deg(10.0, 350.0) == 20.0``."""
+    return (to_deg - from_deg + 180.0) % 360.0 - 180.0
+
+
 def odometry_heading_deg(wheel_counts: Sequence[int]) -> float:
     """The robot's heading from its (left, right) encoder counts, degrees counter-clockwise
     from where the counts were 0 (they drift: the wheels are not quite equal).
@@ -549,8 +558,9 @@ class WallFollower:
             # that is not the robot closing in, so the drift term waits
             self._settle = p.settle_steps
             self._recover = p.recover_steps
-        self.wall_ahead = front_reading(values) >= p.wall_ahead_counts
-        self.slow = p.slow_ahead_counts is not None and front_reading(values) >= p.slow_ahead_counts
+        front = front_reading(values)
+        self.wall_ahead = front >= p.wall_ahead_counts
+        self.slow = p.slow_ahead_counts is not None and front >= p.slow_ahead_counts
         diag = values[self.diag_sensor]
         if p.rule == "heading":
             turn = self._heading_turn(side, diag, ds_mm)
@@ -610,7 +620,7 @@ class WallFollower:
             # learn the wall's direction as the mean heading over about learn_mm of following,
             # and the encoders' drift as the rate that direction keeps moving at (an
             # alpha-beta tracker, in mm travelled)
-            error = (self.heading_deg - self.wall_heading_deg + 180.0) % 360.0 - 180.0
+            error = heading_difference_deg(self.heading_deg, self.wall_heading_deg)
             self.wall_heading_deg += error * min(1.0, ds_mm / p.learn_mm)
             self._followed_mm += ds_mm
             if self._followed_mm > p.drift_settle_mm:
@@ -626,8 +636,8 @@ class WallFollower:
         encoder heading to ``aim`` degrees off the wall's direction (positive away)."""
         p = self.params
         assert self.heading_deg is not None and self.wall_heading_deg is not None
-        away_deg = self.away_sign * (
-            (self.heading_deg - self.wall_heading_deg + 180.0) % 360.0 - 180.0)
+        away_deg = self.away_sign * heading_difference_deg(self.heading_deg,
+                                                           self.wall_heading_deg)
         u = max(-p.turn_delta_units, min(p.turn_delta_units, p.units_per_deg * (aim - away_deg)))
         self._carry_turn += u
         turn = round(self._carry_turn)
