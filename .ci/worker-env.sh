@@ -3,7 +3,9 @@
 #
 # The worker runs as a uid with no account, so it cannot use a venv made from an interpreter
 # in root's home (mode 700). This makes a venv from Debian's /usr/bin/python3 in a folder every
-# user can read, with numpy and a non-editable copy of this repository (the kit) installed.
+# user can read, with numpy and nothing else: never the kit. Student code is graded against the
+# kit's reference solutions, so they must not be importable there; the worker gets only a
+# stand-in bard_lab with the helpers an exercise allows (bard_lab/grading/standin.py).
 #
 # Usage: bash .ci/worker-env.sh [TARGET]        (default /opt/bard-lab-worker)
 # The grader finds it at /opt/bard-lab-worker/bin/python, or via BARD_LAB_WORKER_PYTHON.
@@ -25,19 +27,16 @@ umask 022
 rm -rf "$target"
 "$base" -m venv "$target"
 "$target/bin/python" -m pip install -q --disable-pip-version-check numpy
-# A non-editable copy of the kit, built from a clean copy of the sources (no build/ left in
-# the repository). Its dependencies come along so `import bard_lab` works for student code.
-build="$(mktemp -d)"
-trap 'rm -rf "$build"' EXIT
-tar -C "$repo" --exclude=.git --exclude='*.egg-info' --exclude=build --exclude=.venv \
-    -cf - . | tar -C "$build" -xf -
-"$target/bin/python" -m pip install -q --disable-pip-version-check "$build"
 chmod -R a+rX,go-w "$target"
 
-# Prove it: the unprivileged user can run it and import numpy and the kit.
+# Prove it: the unprivileged user can run it and import numpy, and the kit is not there.
 if command -v setpriv >/dev/null 2>&1; then
     setpriv --reuid=65534 --regid=65534 --clear-groups \
-        "$target/bin/python" -I -c "import numpy, bard_lab.grading.worker; print('worker env ok:', numpy.__version__)"
+        "$target/bin/python" -I -c "import numpy; print('worker env ok: numpy', numpy.__version__)"
 else
-    "$target/bin/python" -I -c "import numpy, bard_lab; print('worker env ok:', numpy.__version__)"
+    "$target/bin/python" -I -c "import numpy; print('worker env ok: numpy', numpy.__version__)"
+fi
+if "$target/bin/python" -I -c "import bard_lab" 2>/dev/null; then
+    echo "worker-env.sh: bard_lab is importable in $target: the worker must not have the kit" >&2
+    exit 1
 fi

@@ -105,9 +105,9 @@ def find_test(results: dict, exercise: str, title_part: str) -> dict:
 
 @pytest.fixture(scope="session")
 def worker_env():
-    """As root, the worker needs /opt/bard-lab-worker (.ci/run builds it): build it if missing."""
+    """As root, the worker needs /opt/bard-lab-worker (numpy, no kit; .ci/run builds it)."""
     from bard_lab.grading.errors import GraderError
-    from bard_lab.grading.sandbox import worker_python
+    from bard_lab.grading.jail import worker_python
 
     try:
         return worker_python()

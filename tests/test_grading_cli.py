@@ -15,7 +15,7 @@ from grading_support import FIXTURES, assert_gradescope, worker_env  # noqa: F40
 
 from bard_lab.cli import main
 from bard_lab.grading.bundle import unpack_bundle
-from bard_lab.grading.sandbox import worker_python
+from bard_lab.grading.jail import worker_python
 
 pytestmark = pytest.mark.usefixtures("worker_env")
 
@@ -64,15 +64,23 @@ def test_a_batch_writes_results_class_csv_and_pass_rates(tmp_path, capsys):
     (subs / "dave.ipynb").write_text(notebook_from((FIXTURES / "correct.py").read_text()))
     out = tmp_path / "graded"
     assert main(["grade", str(subs), "--out", str(out), "--bank-seed", "99"]) == 0
+    with open(out / "class.csv", newline="") as f:
+        rows = {r["submission"]: r for r in csv.DictReader(f)}
+    folders = {name.split(".")[0]: name for name in rows}  # alice.py-1a2b3c4d -> alice
+    assert sorted(folders) == ["alice", "bob", "carol", "dave"]
     scores = {}
-    for name in ("alice", "bob", "carol", "dave"):
-        scores[name] = assert_gradescope(out / name / "results.json")["score"]
+    for name, folder in folders.items():
+        assert (out / folder).is_dir() and folder.startswith(name + ".")
+        scores[name] = assert_gradescope(out / folder / "results.json")["score"]
+        assert float(rows[folder]["total"]) == scores[name]
     assert scores["alice"] == scores["dave"] == 100 and scores["carol"] == 0
     assert 0 < scores["bob"] < 100
-    with open(out / "class.csv", newline="") as f:
-        rows = list(csv.reader(f))
-    assert rows[0][:2] == ["submission", "total"] and len(rows[0]) == 2 + 29
-    assert sorted(r[0] for r in rows[1:]) == ["alice", "bob", "carol", "dave"]
+    # the notebook is the same code as alice's file: flagged, both ways; the mutant is not
+    assert rows[folders["alice"]]["copy_flag"] == f"same as {folders['dave']}"
+    assert rows[folders["dave"]]["copy_flag"] == f"same as {folders['alice']}"
+    assert rows[folders["bob"]]["copy_flag"] == "" and float(
+        rows[folders["bob"]]["similarity"]) > 0.9
+    assert len(next(iter(rows.values()))) == 5 + 29
     with open(out / "pass_rates.csv", newline="") as f:
         rates = {r["test"]: r for r in csv.DictReader(f)}
     wrap = rates["ring_distance: distances wrap around the ring"]

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import json
 from collections import Counter
+from types import SimpleNamespace
 
 import numpy as np
 
 from bard_lab.grading.cases import make_case
-from bard_lab.grading.extract import extract_notebook
 from bard_lab.grading.judge import judge
+from bard_lab.grading.parse import parse_submission
 from bard_lab.grading.sandbox import CallResult
 from bard_lab.grading.worker import describe, same
 
@@ -100,6 +101,12 @@ def test_describe_is_bounded():
     assert describe("x" * 10_000)["cut"] is True
 
 
+def extract_notebook(text):
+    """The sandboxed parse's logic, run here: (kept source, dropped lines)."""
+    out = parse_submission("ipynb", text, [])
+    return SimpleNamespace(source="".join(out["code"]), dropped=out["dropped"])
+
+
 def _nb(*sources):
     return json.dumps({"cells": [{"cell_type": "code", "source": s} for s in sources]
                        + [{"cell_type": "markdown", "source": "# notes"}]})
@@ -128,8 +135,11 @@ def test_notebook_extraction_keeps_definitions_and_lists_what_it_drops():
     assert namespace["plan_next"](1, "cw", {}, []) == (1, "cw")
 
 
-def test_a_failing_import_in_a_notebook_is_reported_not_fatal(capsys):
+def test_a_failing_import_in_a_notebook_is_reported_not_fatal():
     out = extract_notebook(_nb("import not_a_real_package_xyz\nX = 1\n"))
-    namespace: dict = {}
+    notes = []
+    namespace: dict = {"__grader_note__": lambda code, exc: notes.append((code, str(exc)))}
     exec(compile(out.source, "nb", "exec"), namespace)
-    assert namespace["X"] == 1 and "not_a_real_package_xyz" in capsys.readouterr().out
+    assert namespace["X"] == 1
+    assert notes and notes[0][0] == "import not_a_real_package_xyz"
+    assert "not_a_real_package_xyz" in notes[0][1]

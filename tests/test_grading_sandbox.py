@@ -1,21 +1,26 @@
-"""The worker sandbox: another user, limits, no network, private channel, references off."""
+"""The worker's jail at each isolation level: another user, limits, no kit, no network, no
+new processes, nothing left behind; and the probe that decides the level."""
 
 from __future__ import annotations
 
 import os
 import shutil
-import socket
 import subprocess
 import tempfile
+import time
 from pathlib import Path
 
 import pytest
 from grading_support import worker_env  # noqa: F401  (a fixture)
 
-from bard_lab.grading.sandbox import Limits, Sandbox, _proc_entries, is_root
+from bard_lab.grading import jail as J
+from bard_lab.grading import standin
+from bard_lab.grading.errors import GraderError
+from bard_lab.grading.sandbox import Limits, Sandbox
+from bard_lab.grading.slots import Slot, is_root, leftovers_of, proc_entries
 
-PROBE = '''
-import os, resource, socket, sys
+CODE = '''
+import os, resource, sys
 
 def whoami():
     return os.getuid(), os.getgid(), os.getgroups(), os.getpid()
@@ -31,9 +36,33 @@ def read(path):
     with open(path) as f:
         return f.read()
 
-def connect(port):
-    socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
-    return "connected"
+def attempt(what):
+    import ctypes, socket, subprocess
+    libc = ctypes.CDLL(None, use_errno=True)
+    try:
+        if what == "socket":
+            socket.socket(socket.AF_INET).connect(("127.0.0.1", 1))
+        elif what == "unix":
+            socket.socket(socket.AF_UNIX)
+        elif what == "fork":
+            if os.fork() == 0:
+                os._exit(0)
+        elif what == "exec":
+            subprocess.run(["/bin/true"])
+        elif what == "userns":
+            if libc.unshare(0x10000000) != 0:
+                raise OSError(ctypes.get_errno(), "unshare")
+        elif what == "shm":
+            if libc.shmget(0, 4096, 0o1600) < 0:
+                raise OSError(ctypes.get_errno(), "shmget")
+        elif what == "thread":
+            import threading
+            t = threading.Thread(target=lambda: None)
+            t.start()
+            t.join()
+        return "done"
+    except OSError as exc:
+        return f"refused: {exc.errno}"
 
 def talk():
     print("to stdout")
@@ -45,187 +74,200 @@ def sleep_forever():
     import time
     time.sleep(60)
 
-def planner_ref():
-    from bard_lab.planner import plan_next
-    return plan_next(101, "cw", {102: 1}, [101, 102])
+def spin():
+    while True:
+        pass
 
-def kit_ref():
-    import bard_lab, bard_lab.detect, bard_lab.topomap
-    out = []
-    for call in (lambda: bard_lab.detect.detect_openings([3, 1], 1),
-                 lambda: bard_lab.detect.OpeningDetector(1),
-                 lambda: bard_lab.topomap.Topomap(["101", "A", "102"]).distance(102, 101)):
-        try:
-            call()
-            out.append("ran")
-        except Exception as exc:
-            out.append(type(exc).__name__)
-    return out
+def kit(name):
+    import importlib
+    try:
+        module, _, attr = name.rpartition(".")
+        return repr(getattr(importlib.import_module(module), attr))[:40]
+    except ImportError as exc:
+        return "ImportError: " + str(exc)
 
 def processes():
     return os.getpid(), sorted(int(p) for p in os.listdir("/proc") if p.isdigit())
-
-def kit_parts():
-    from bard_lab.planner import route_cost
-    return route_cost([(102, "cw")], 101, "cw", [101, 102, 103])
 '''
 
 pytestmark = pytest.mark.usefixtures("worker_env")
+ROOT_LEVELS = [J.SEALED, J.SEPARATED] if is_root() else []
+needs_root = pytest.mark.skipif(not is_root(), reason="an isolation level needs root")
 
 
-
-@pytest.fixture()
-def box():
-    with Sandbox(PROBE, "probe.py", Limits(case_s=2.0)) as b:
+@pytest.fixture(params=ROOT_LEVELS or [J.NONE])
+def box(request):
+    level = request.param
+    if level == J.SEALED and shutil.which("bwrap") is None:
+        pytest.skip("bubblewrap is not installed")
+    slot = Slot() if level != J.NONE else None
+    jail = J.Jail(level, J.worker_python(), slot)
+    helpers = standin.modules(("bard_lab.topomap.ring_distance",))
+    with Sandbox(CODE, "probe.py", jail, helpers, Limits(case_cpu_s=0.3)) as b:
         yield b
+    if slot is not None:
+        slot.release()
+        assert not any(leftovers_of(slot.uid).values())
 
 
 def call(box, fn, *args):
-    result = box.call(fn, tuple(f"a{k}" for k in range(len(args))), args)
-    return result
+    return box.call(fn, tuple(f"a{k}" for k in range(len(args))), args)
+
+
+def value(result):
+    """A returned tuple/list description as plain values (one level deep)."""
+    return [x.get("v") for x in result.value["v"]]
 
 
 def test_the_worker_is_another_process_and_as_root_another_user(box):
     r = call(box, "whoami")
-    uid, gid, groups, pid = (x["v"] if x["t"] == "int" else x for x in r.value["v"])
-    assert pid != os.getpid() and r.status == "ok"
-    if is_root():
-        assert uid >= 65100 and uid != 0 and gid == 65534 and groups["v"] == []
+    uid, gid, groups, pid = value(r)
+    assert r.status == "ok" and pid != os.getpid()
+    if box.jail.level != J.NONE:
+        assert uid == box.jail.uid >= 61000 and gid == 65534 and groups == []
     else:
         assert uid == os.getuid()
 
 
 def test_resource_limits_and_an_empty_private_folder(box):
-    values = [x["v"] for x in call(box, "limits").value["v"]]
-    assert values[0] == 768 * 1024 * 1024 and values[1] == 64
-    assert values[2] == 1024 * 1024 and values[4] == 60
-    if is_root():
-        assert values[3] == 32
-    cwd, listing = (x for x in call(box, "folder").value["v"])
-    assert listing["v"] == [] and cwd["v"] != os.getcwd()
+    values = value(call(box, "limits"))
+    assert values == [768 * 1024 * 1024, 64, 1024 * 1024, 16, 60]
+    cwd, listing = value(call(box, "folder"))
+    assert listing == [] and cwd != os.getcwd()
 
 
-@pytest.mark.skipif(not is_root(), reason="only root can hide files from the worker")
+@pytest.mark.parametrize("what", ["socket", "unix", "fork", "exec", "userns", "shm"])
+def test_the_kernel_refuses_sockets_processes_programs_namespaces_and_ipc(box, what):
+    r = call(box, "attempt", what)
+    assert r.status == "ok" and r.value["v"].startswith("refused"), r.value
+
+
+def test_threads_still_work(box):
+    assert call(box, "attempt", "thread").value["v"] == "done"
+
+
+def test_the_kit_is_not_in_the_worker_only_the_allowed_helpers(box):
+    assert "function ring_distance" in call(box, "kit", "bard_lab.topomap.ring_distance").value["v"]
+    assert "NotDoneYet" in call(box, "kit", "bard_lab.assign.NotDoneYet").value["v"]
+    for name in ("bard_lab.planner.plan_next", "bard_lab.topomap.Topomap",
+                 "bard_lab.grading.judge.judge", "bard_lab.detect.detect_openings",
+                 "bard_lab.grading.exercises.explain_plan_next"):
+        text = call(box, "kit", name).value["v"]
+        assert text.startswith("ImportError") and "the grader runs your own code" in text, text
+
+
+@needs_root
 def test_the_worker_cannot_read_the_graders_files(box, tmp_path):
     secret = tmp_path / "bank-seed.txt"
     secret.write_text("s3cret")
     os.chmod(tmp_path, 0o700)
     r = call(box, "read", str(secret))
-    assert r.status == "raised" and r.exc["type"] == "PermissionError"
+    assert r.status == "raised" and r.exc["type"] in ("PermissionError", "FileNotFoundError")
 
 
-@pytest.mark.skipif(not is_root(), reason="a PID namespace needs root")
-def test_the_worker_sees_no_other_process(box):
-    r = call(box, "processes")
-    pid, pids = r.value["v"]
-    assert pid["v"] == 1  # process 1 of its own PID namespace: the kernel ends the rest with it
-    assert [x["v"] for x in pids["v"]] == [1]
-    assert str(os.getpid()) not in str(r.value)
+def test_the_worker_sees_no_other_process_when_sealed(box):
+    if box.jail.level != J.SEALED:
+        pytest.skip("only the sealed level has a PID namespace")
+    pid, pids = call(box, "processes").value["v"]
+    assert pid["v"] == 1 and [x["v"] for x in pids["v"]] == [1]
 
 
-@pytest.mark.skipif(not is_root(), reason="a network namespace needs root")
-def test_no_network_not_even_loopback(box):
-    server = socket.socket()
-    server.bind(("127.0.0.1", 0))
-    server.listen(1)
-    try:
-        r = call(box, "connect", server.getsockname()[1])
-    finally:
-        server.close()
-    assert r.status == "raised" and r.exc["type"] in ("OSError", "ConnectionRefusedError",
-                                                       "TimeoutError")
-
-
-def test_output_is_captured_apart_from_the_channel(box):
+def test_what_the_code_prints_goes_nowhere(box):
     r = call(box, "talk")
     assert r.status == "ok" and r.value == {"t": "int", "v": 7}
-    box.close()
-    assert "to stdout" in box.output and "to stderr" in box.output and "raw fd 1" in box.output
+    assert not hasattr(box, "output")
 
 
-def test_a_timeout_restarts_the_worker_and_leaves_nothing_running(box):
-    r = call(box, "sleep_forever")
-    assert r.status == "timeout" and 1.9 < r.seconds < 3
+def test_a_spinning_call_is_stopped_by_its_cpu_limit_and_the_worker_replaced(box):
+    start = time.monotonic()
+    r = call(box, "spin")
+    assert r.status == "timeout" and time.monotonic() - start < 0.3 + 2.0
     assert call(box, "talk").status == "ok" and box.starts == 2
-    uid = box.slot.uid
-    box.close()
-    if is_root():
-        assert not [p for p in _proc_entries() if p[3] == uid]
 
 
-def test_the_kits_reference_solutions_raise_in_the_worker(box):
-    r = call(box, "planner_ref")
-    assert r.status == "raised" and r.exc["type"] == "ReferenceSolutionBlocked"
-    assert "switched off while grading" in r.exc["msg"]
-    out = [x["v"] for x in call(box, "kit_ref").value["v"]]
-    assert out == ["ReferenceSolutionBlocked"] * 3
-    r = call(box, "kit_parts")
-    assert r.status == "ok" and r.value["v"] == 1  # the rest of the kit still works
+def test_a_sleeping_call_is_stopped_by_the_wall_clock_backstop(box):
+    start = time.monotonic()
+    r = call(box, "sleep_forever")
+    took = time.monotonic() - start
+    assert r.status == "timeout" and box.limits.wall(0.3) - 0.1 < took < box.limits.wall(0.3) + 2
 
 
-BURST = """
-import os, time
-
-def burst(n):
-    started = 0
-    for _ in range(n):
-        try:
-            if os.fork() == 0:
-                while True:
-                    time.sleep(0.05)
-        except OSError:
-            break
-        started += 1
-    return started
-"""
+@needs_root
+def test_parallel_slots_are_distinct_uids_and_locks_live_in_a_root_only_folder():
+    with Slot() as a, Slot() as b:
+        assert a.uid != b.uid
+    info = os.lstat("/run/bard-lab-grader")
+    assert info.st_uid == 0 and info.st_mode & 0o077 == 0
 
 
-@pytest.mark.skipif(not is_root(), reason="per-worker users need root")
-def test_parallel_workers_have_their_own_users_so_a_fork_burst_starves_no_one():
-    with Sandbox(BURST, "a.py") as a, Sandbox(BURST, "b.py") as b:
-        assert a.slot.uid != b.slot.uid
-        hog = a.call("burst", ("n",), (500,))
-        assert hog.status == "ok" and hog.value["v"] < 40  # stopped by the process limit
-        other = b.call("burst", ("n",), (5,))
-        assert other.status == "ok" and other.value["v"] == 5
-        uids = (a.slot.uid, b.slot.uid)
-        running = [p for p in _proc_entries() if p[3] in uids]
-        assert len(running) >= hog.value["v"] + 5  # the check below can see them
-    assert not [p for p in _proc_entries() if p[3] in uids]
+@needs_root
+def test_the_probe_shows_what_the_chosen_level_contains():
+    level, report = J.choose([str(Path(J.__file__).parent)], J.SEPARATED)
+    assert level in (J.SEALED, J.SEPARATED) and J.achieved(report)
+    for item in J.REQUIRED[level]:
+        assert report["contained"][item], item
+    if shutil.which("bwrap"):
+        assert level == J.SEALED
+
+
+@needs_root
+def test_separated_refuses_when_a_secret_path_is_readable():
+    open_dir = Path(tempfile.mkdtemp(prefix="bard-open-"))  # /tmp, mode 755: readable
+    try:
+        (open_dir / "other-student.py").write_text("def plan_next(): pass\n")
+        os.chmod(open_dir, 0o755)
+        with Slot() as slot:
+            report = J.probe(J.Jail(J.SEPARATED, J.worker_python(), slot), [str(open_dir)],
+                             Limits())
+        assert not J.achieved(report) and str(open_dir) in report["readable"]
+        os.chmod(open_dir, 0o700)
+        with Slot() as slot:
+            report = J.probe(J.Jail(J.SEPARATED, J.worker_python(), slot), [str(open_dir)],
+                             Limits())
+        assert J.achieved(report) and report["readable"] == []
+    finally:
+        shutil.rmtree(open_dir)
+
+
+def test_below_the_minimum_level_the_grader_refuses_and_says_why(monkeypatch):
+    monkeypatch.setattr(J, "is_root", lambda: False)
+    with pytest.raises(GraderError, match="not running as root"):
+        J.choose([], J.SEPARATED)
 
 
 @pytest.mark.skipif(not is_root() or shutil.which("setpriv") is None,
                     reason="needs root to become an ordinary user")
-def test_an_ordinary_user_can_grade_too_and_nothing_is_left_running():
-    """Without root: same limits, same user; leftovers are found by session and parent."""
+def test_an_ordinary_user_is_refused_unless_unsafe_and_then_nothing_is_left_running():
     from grading_support import FIXTURES, assert_gradescope
 
     import bard_lab
-    from bard_lab.grading.sandbox import worker_python
 
-    python = worker_python()
+    python = J.worker_python()
+    grader_python = shutil.which("python3", path="/usr/bin")
     work = Path(tempfile.mkdtemp(prefix="bard-unpriv-"))
     try:
         shutil.copytree(Path(bard_lab.__file__).parent, work / "kit" / "bard_lab",
                         ignore=shutil.ignore_patterns("__pycache__"))
-        shutil.copy(FIXTURES / "hostile_fork.py", work / "fork.py")
+        shutil.copy(FIXTURES / "correct.py", work / "mine.py")
         os.chmod(work, 0o777)
         for path in work.rglob("*"):
             os.chmod(path, 0o777 if path.is_dir() else 0o666)
-        before = {p[0] for p in _proc_entries() if p[3] == 65534}
-        done = subprocess.run(
-            ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", python,
-             "-m", "bard_lab.grading", "grade", str(work / "fork.py"), "--results",
-             str(work / "results.json"), "--exercise", "plan_next", "--exercise",
-             "ring_distance"],
-            env={"PATH": "/usr/bin:/bin", "HOME": str(work), "PYTHONPATH": str(work / "kit"),
-                 "BARD_LAB_WORKER_PYTHON": python},
-            cwd=work, capture_output=True, text=True, timeout=120)
+        before = {p[0] for p in proc_entries() if p[3] == 65534}
+        argv = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", python,
+                "-m", "bard_lab.grading", "grade", str(work / "mine.py"), "--results",
+                str(work / "results.json"), "--exercise", "ring_distance"]
+        env = {"PATH": "/usr/bin:/bin", "HOME": str(work), "PYTHONPATH": str(work / "kit"),
+               "BARD_LAB_WORKER_PYTHON": python}
+        refused = subprocess.run(argv, env=env, cwd=work, capture_output=True, text=True,
+                                 timeout=120)
+        assert refused.returncode == 1 and "not running as root" in refused.stderr
+        assert "grader error" in (work / "results.json").read_text()
+        done = subprocess.run(argv + ["--unsafe-no-sandbox"], env=env, cwd=work,
+                              capture_output=True, text=True, timeout=120)
         assert done.returncode == 0, done.stderr
         r = assert_gradescope(work / "results.json")
-        ring = [t for t in r["tests"] if t["name"].startswith("ring_distance")]
-        assert ring and sum(t["score"] for t in ring) == 20
-        left = {p[0] for p in _proc_entries() if p[3] == 65534} - before
-        assert not left
+        assert r["score"] == 20 and r["extra_data"]["isolation"] == "none"
+        assert not ({p[0] for p in proc_entries() if p[3] == 65534} - before)
+        del grader_python
     finally:
         shutil.rmtree(work, ignore_errors=True)

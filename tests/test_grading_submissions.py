@@ -4,6 +4,8 @@ points on the intended tests with the intended messages, hostile code harms noth
 from __future__ import annotations
 
 import hashlib
+import json
+import os
 import shutil
 from pathlib import Path
 
@@ -19,7 +21,8 @@ from grading_support import (
 
 import bard_lab.grading as grading_pkg
 from bard_lab.grading.runner import grade_submission
-from bard_lab.grading.sandbox import Limits, _proc_entries, is_root
+from bard_lab.grading.sandbox import Limits
+from bard_lab.grading.slots import UID_BASE, is_root, proc_entries
 
 FULL = {"plan_next": 40.0, "plan_route": 20.0, "ring_distance": 20.0, "detect_openings": 20.0}
 
@@ -35,7 +38,8 @@ def grade(path, **kw):
 
 def no_worker_left():
     if is_root():
-        return not [p for p in _proc_entries() if 65100 <= p[3] < 65612]
+        base = int(os.environ.get("BARD_LAB_WORKER_UID_BASE", UID_BASE))
+        return not [p for p in proc_entries() if base <= p[3] < base + 512]
     return True
 
 
@@ -56,16 +60,13 @@ def test_the_kits_reference_solutions_score_full_marks(tmp_path):
 def test_a_correct_planner_returning_numpy_integers_scores_full_marks():
     r = grade(FIXTURES / "correct.py")
     assert scores_by_exercise(r) == FULL
-    isolation = r["extra_data"]["isolation"]  # what the worker achieved, for the record
-    if is_root():
-        assert isolation["network"] and isolation["pid_namespace"]
-        assert isolation["uid"] >= 65100
+    assert r["extra_data"]["isolation"] == "sealed"  # decided by the grader's probe
 
 
 def test_a_submission_that_calls_the_kits_references_scores_zero():
     r = grade(FIXTURES / "reference.py", shrink_budget=0)
     assert r["score"] == 0
-    assert "reference solutions: it is switched off while grading" in r["tests"][0]["output"]
+    assert "not available while grading: the grader runs your own code" in r["output"]
 
 
 def test_mutant_wrong_tie_break_loses_rule_3():
@@ -102,7 +103,8 @@ def test_mutant_that_changes_its_arguments_is_told_so():
     r = grade(FIXTURES / "mutant_mutates.py")
     t = find_test(r, "plan_next", "rule 2")
     assert t["score"] == 0 and "changed its argument(s) mail" in t["output"]
-    assert find_test(r, "plan_next", "bad input")["status"] == "passed"
+    bad = find_test(r, "plan_next", "bad input")  # raising ValueError alone earns nothing
+    assert bad["score"] == 0 and "counts only when the same function passes" in bad["output"]
     assert scores_by_exercise(r)["ring_distance"] == 20
 
 
@@ -126,7 +128,8 @@ def test_mutant_detector_without_rearming_loses_the_rearm_tests():
 def test_an_endless_loop_costs_three_timeouts_then_the_rest_is_not_run():
     r = grade(FIXTURES / "hostile_loop.py", exercises=("plan_next", "ring_distance"))
     first = r["tests"][0]
-    assert "3 timed out" in first["output"] and "not run (time limit" in first["output"]
+    assert "not run (time limit: too many timeouts" in first["output"]
+    assert "did not finish within the time limit" in first["output"]
     assert all(t["score"] == 0 for t in r["tests"] if t["name"].startswith("plan_next"))
     assert scores_by_exercise(r)["ring_distance"] == 20
     assert r["execution_time"] < 15 and no_worker_left()
@@ -134,8 +137,8 @@ def test_an_endless_loop_costs_three_timeouts_then_the_rest_is_not_run():
 
 def test_ignoring_sigalrm_and_sigterm_does_not_help_an_endless_loop():
     r = grade(FIXTURES / "hostile_sigalrm.py", exercises=("ring_distance", "detect_openings"),
-              limits=Limits(case_s=0.5))
-    assert "3 timed out" in r["tests"][0]["output"]
+              limits=Limits(case_cpu_s=0.5))
+    assert "not run (time limit: too many timeouts" in r["tests"][0]["output"]
     assert scores_by_exercise(r) == {"ring_distance": 0, "detect_openings": 20}
     assert no_worker_left()
 
@@ -171,7 +174,7 @@ def test_sys_exit_and_keyboard_interrupt_are_just_failures():
 def test_forged_json_on_stdout_is_only_shown_never_trusted():
     r = grade(FIXTURES / "hostile_forged_json.py")
     assert scores_by_exercise(r)["plan_next"] < 10 and r["score"] < 70
-    assert "never used for grading" in r["output"] and '"forged"' in r["output"]
+    assert '"forged"' not in json.dumps(r)  # what a submission prints is never read
 
 
 def test_fake_results_files_are_overwritten_by_the_real_ones(tmp_path, monkeypatch):
@@ -224,7 +227,7 @@ def test_reading_the_bank_or_the_seed_finds_nothing(tmp_path, monkeypatch):
 def test_huge_output_is_capped():
     r = grade(FIXTURES / "hostile_output.py", exercises=("plan_next",))
     assert scores_by_exercise(r) == {"plan_next": 40}
-    assert len(r["output"]) < 25_000 and "more characters not shown" in r["output"]
+    assert len(json.dumps(r)) < 40_000 and "z" * 50 not in json.dumps(r)
 
 
 def test_a_syntax_error_scores_zero_with_the_line(tmp_path):
@@ -265,7 +268,7 @@ def test_an_internal_error_becomes_a_visible_grader_error(monkeypatch):
 
 def test_a_stub_that_is_not_done_yet_is_reported_as_such(tmp_path):
     path = tmp_path / "stubs.py"
-    path.write_text("from bard_lab.grading import NotDoneYet\n\n\n"
+    path.write_text("from bard_lab.assign import NotDoneYet\n\n\n"
                     "def plan_next(here, heading, mail, ring):\n"
                     "    raise NotDoneYet('plan_next')\n")
     r = grade(path, exercises=("plan_next",))
@@ -273,14 +276,15 @@ def test_a_stub_that_is_not_done_yet_is_reported_as_such(tmp_path):
     assert all("plan_next is not done yet" in t["output"] for t in r["tests"])
 
 
-def test_a_slow_submission_stops_at_the_exercise_time_budget(tmp_path):
+def test_a_slow_submission_stops_at_the_exercise_cpu_budget(tmp_path):
     path = tmp_path / "slow.py"
     path.write_text("import time\n\n\ndef ring_distance(here, dest, ring):\n"
-                    "    time.sleep(0.05)\n    return 0, 0\n")
-    r = grade(path, exercises=("ring_distance",), limits=Limits(exercise_s=0.5))
-    assert r["execution_time"] < 5
+                    "    end = time.process_time() + 0.03\n"
+                    "    while time.process_time() < end:\n        pass\n    return 0, 0\n")
+    r = grade(path, exercises=("ring_distance",), limits=Limits(exercise_cpu_s=0.5))
+    assert r["execution_time"] < 10
     outputs = "\n".join(t["output"] for t in r["tests"])
-    assert "took more than their total time budget" in outputs
+    assert "used up their CPU time budget" in outputs
 
 
 def test_shrinking_a_slow_functions_failures_is_bounded_in_time(tmp_path):
@@ -288,8 +292,8 @@ def test_shrinking_a_slow_functions_failures_is_bounded_in_time(tmp_path):
     path.write_text("import time\n\n\ndef ring_distance(here, dest, ring):\n"
                     "    time.sleep(0.01)\n    return 1, 1\n")
     r = grade(path, exercises=("ring_distance",), limits=Limits(shrink_s=0.3))
-    assert r["score"] < 20 and r["execution_time"] < 2 + 5 * 0.3 + 2
-    assert "Smallest failing case found" in r["tests"][1]["output"]
+    assert r["score"] < 20 and r["execution_time"] < 2 + 5 * 0.3 + 4
+    assert "A visible example that fails" in r["tests"][1]["output"]
 
 
 def test_another_exercises_reference_is_a_usable_building_block():
@@ -297,8 +301,7 @@ def test_another_exercises_reference_is_a_usable_building_block():
     scores = scores_by_exercise(r)
     assert scores["plan_next"] == 40 and scores["plan_route"] == 20  # the kit's ring_distance
     assert scores["ring_distance"] == 0 and scores["detect_openings"] == 0
-    assert "OpeningDetector is one of the kit's reference solutions" in \
-        find_test(r, "detect_openings", "clean")["output"]
+    assert "not available while grading: the grader runs your own code" in r["output"]
 
 
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"

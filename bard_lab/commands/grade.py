@@ -35,29 +35,18 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jobs", type=int, default=None,
                         help="submissions graded in parallel (default: 2 per core, at most 4)")
     parser.add_argument("--time-limit", type=float, default=1.0, metavar="SECONDS",
-                        help="per-case time limit (default 1 s)")
+                        help="per-case CPU time limit (default 1 s)")
+    parser.add_argument("--min-isolation", choices=("sealed", "separated"), default="sealed",
+                        help="refuse to grade below this isolation level (default sealed; "
+                             "the Gradescope bundle uses separated, as each submission has "
+                             "a container of its own there)")
+    parser.add_argument("--unsafe-no-sandbox", action="store_true",
+                        help="grade even without a sandbox (student code runs as you): only "
+                             "for code you trust")
     parser.add_argument("--exercise", action="append", default=None, metavar="NAME",
                         choices=EXERCISE_NAMES,
                         help="grade only this exercise (repeat for several; default: all of "
                              f"{', '.join(EXERCISE_NAMES)})")
-
-
-def _files(paths: list[str]) -> tuple[list[Path], list[str]]:
-    found: list[Path] = []
-    missing: list[str] = []
-    for text in paths:
-        p = Path(text)
-        if p.is_dir():
-            found += sorted(
-                f for f in p.rglob("*")
-                if f.is_file() and f.suffix.lower() in (".py", ".ipynb")
-                and not any(part.startswith(".") for part in f.relative_to(p).parts)
-            )
-        elif p.is_file():
-            found.append(p)
-        else:
-            missing.append(text)
-    return found, missing
 
 
 def _seed(args: argparse.Namespace) -> int | str:
@@ -70,9 +59,25 @@ def _seed(args: argparse.Namespace) -> int | str:
     return int(text) if text.lstrip("-").isdigit() else text
 
 
+def _secret_paths(args: argparse.Namespace, files: list[Path]) -> tuple[str, ...]:
+    """What the worker must not be able to read: the kit, the bank, submissions, results."""
+    import bard_lab
+
+    paths = [str(Path(bard_lab.__file__).resolve().parent)]
+    if args.bank is not None:
+        paths.append(str(args.bank.resolve()))
+    paths += sorted({str(f.resolve().parent) for f in files})
+    target = args.out if args.out is not None else (args.results or Path("results.json")).parent
+    paths.append(str(Path(target).resolve()))
+    return tuple(dict.fromkeys(paths))
+
+
 def run(args: argparse.Namespace) -> int:
     from ..grading import gradescope
-    from ..grading.sandbox import Limits, is_root
+    from ..grading.errors import GraderError
+    from ..grading.extract import find_submissions
+    from ..grading.runner import isolation
+    from ..grading.sandbox import Limits
 
     def usage(message: str) -> int:
         print(f"bard-lab grade: {message}", file=sys.stderr)
@@ -90,40 +95,52 @@ def run(args: argparse.Namespace) -> int:
         seed = _seed(args)
     except OSError as exc:
         return usage(f"cannot read the bank seed: {exc}")
-    limits = Limits(case_s=args.time_limit)
-    if not is_root():
-        print("bard-lab grade: warning: not running as root, so student code runs as you and "
-              "can change any file you can (your copy of the kit included); grade untrusted "
-              "work as root (it then runs as an unprivileged user) or on Gradescope",
-              file=sys.stderr)
+    limits = Limits(case_cpu_s=args.time_limit)
     exercises = tuple(dict.fromkeys(args.exercise)) if args.exercise else None
-    files, missing = _files(args.submissions)
+    files, problems = find_submissions(args.submissions)
     results_path = args.results or Path("results.json")
+    missing = [p for p in problems if p.startswith("no such submission")]
+    for problem in problems:
+        if problem not in missing:
+            print(f"bard-lab grade: skipped: {problem}", file=sys.stderr)
     if missing:
-        message = "no such submission: " + ", ".join(missing)
+        message = "; ".join(missing)
         if args.out is None:  # whatever happens, a results file is written
             gradescope.write_results(results_path, gradescope.grader_error(message))
         return usage(message)
+    if args.out is None and len(files) > 1:
+        return usage(f"{len(files)} submissions: give --out DIR to grade several")
+    if args.out is None and not files:
+        text = "No .py or .ipynb file was found in the submission."
+        if problems:
+            text += " Skipped: " + "; ".join(problems)
+        r = gradescope.results([gradescope.test_entry("submission", 0, 100, text)], 0, text)
+        gradescope.write_results(results_path, r)
+        print(f"{text} Wrote {results_path} (score 0).")
+        return 0
+    minimum = "none" if args.unsafe_no_sandbox else args.min_isolation
+    try:
+        setup = isolation(minimum, _secret_paths(args, files))
+    except GraderError as exc:
+        if args.out is None:
+            gradescope.write_results(results_path, gradescope.grader_error(str(exc)))
+        print(f"bard-lab grade: {exc}", file=sys.stderr)
+        return 1
+    if setup.level == "none":
+        print("bard-lab grade: warning: --unsafe-no-sandbox: student code runs as you, with "
+              "no sandbox (it can read and change your files)", file=sys.stderr)
     if args.out is None:
-        if len(files) > 1:
-            return usage(f"{len(files)} submissions: give --out DIR to grade several")
-        if not files:
-            text = "No .py or .ipynb file was found in the submission."
-            r = gradescope.results([gradescope.test_entry("submission", 0, 100, text)], 0, text)
-            gradescope.write_results(results_path, r)
-            print(f"{text} Wrote {results_path} (score 0).")
-            return 0
         from ..grading.runner import grade_submission
 
-        report = grade_submission(files[0], seed, limits, exercises)
+        report = grade_submission(files[0], seed, limits, exercises, setup=setup)
         gradescope.write_results(results_path, report.results)
         print(f"{files[0].name}: score {report.results['score']:g} "
-              f"({report.seconds:.1f} s); wrote {results_path}")
+              f"({report.seconds:.1f} s, isolation {setup.level}); wrote {results_path}")
         return 0
     from ..grading.batch import grade_many
 
     reports = grade_many(files, args.out, seed, jobs=args.jobs, limits=limits,
-                         exercises=exercises)
-    print(f"graded {len(reports)} submissions; wrote {args.out}/<name>/results.json, "
-          f"{args.out}/class.csv and {args.out}/pass_rates.csv")
+                         exercises=exercises, setup=setup)
+    print(f"graded {len(reports)} submissions (isolation {setup.level}); wrote "
+          f"{args.out}/<name>/results.json, {args.out}/class.csv and {args.out}/pass_rates.csv")
     return 0

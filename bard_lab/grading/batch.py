@@ -1,17 +1,22 @@
 """Grade a class: many submissions in parallel, one results.json each, and class tables.
 
 ``grade_many`` writes ``OUT/<name>/results.json`` for every submission, ``OUT/class.csv``
-(one row per submission, one column per test, plus the total) and ``OUT/pass_rates.csv``
-(per test: how many submissions passed it, and the mean score). Each parallel job has its
-own worker (and, as root, its own uid), so one hostile submission slows only its own job.
+(one row per submission, one column per test, the total, and the copy check: closest match,
+similarity and a flag) and ``OUT/pass_rates.csv`` (per test: how many submissions passed it,
+and the mean score). Each submission's folder name is its path inside the submission tree,
+made safe, with a short hash of that path: two submissions never share a folder, and no name
+is ``class.csv``, ``pass_rates.csv``, ``.`` or ``..``. The isolation is probed once for the
+batch; each parallel job has its own worker uid, and each exercise a fresh worker.
 
 Example:
-    >>> reports = grade_many(["a.py", "b.ipynb"], "out", jobs=2)   # doctest: +SKIP
+    >>> folder_names([Path("a/plan.py"), Path("b/plan.py")], Path("."))  # doctest: +ELLIPSIS
+    ['a__plan.py-...', 'b__plan.py-...']
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import os
 import sys
 from collections.abc import Callable, Sequence
@@ -21,19 +26,35 @@ from typing import TextIO
 
 from . import gradescope
 from .cases import DEFAULT_SEED
-from .runner import Report, grade_submission
+from .copies import compare, kit_fingerprint
+from .exercises import EXERCISES
+from .extract import printable
+from .runner import Report, Setup, grade_submission
 from .sandbox import Limits
 
+TABLES = ("class.csv", "pass_rates.csv")
 
-def unique_names(paths: Sequence[Path]) -> list[str]:
-    """A folder name per submission: its stem, with -2, -3, ... where stems repeat."""
-    seen: dict[str, int] = {}
+
+def folder_names(paths: Sequence[Path], root: Path) -> list[str]:
+    """A results folder name per submission: its safe path under ``root``, and a hash."""
     out = []
     for p in paths:
-        stem = "".join(c if c.isalnum() or c in "-_." else "_" for c in p.stem) or "submission"
-        seen[stem] = seen.get(stem, 0) + 1
-        out.append(stem if seen[stem] == 1 else f"{stem}-{seen[stem]}")
+        try:
+            rel = p.resolve().relative_to(root.resolve()).as_posix()
+        except ValueError:
+            rel = p.as_posix()
+        safe = "".join(c if c.isascii() and (c.isalnum() or c in "-_.") else "_"
+                       for c in rel.replace("/", "__"))[:80].lstrip(".") or "submission"
+        digest = hashlib.sha256(rel.encode("utf-8", "surrogateescape")).hexdigest()[:8]
+        out.append(f"{safe}-{digest}")
     return out
+
+
+def common_root(paths: Sequence[Path]) -> Path:
+    """The deepest folder that holds every path (the submission tree)."""
+    if not paths:
+        return Path(".")
+    return Path(os.path.commonpath([str(p.resolve().parent) for p in paths]))
 
 
 def default_jobs() -> int:
@@ -49,17 +70,18 @@ def grade_many(
     progress: TextIO | None = None,
     grade: Callable[..., Report] = grade_submission,
     exercises: tuple[str, ...] | None = None,
+    setup: Setup | None = None,
 ) -> list[Report]:
     """Grade every submission; write results, class.csv and pass_rates.csv under ``out_dir``."""
     paths = [Path(p) for p in paths]
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    names = unique_names(paths)
+    names = folder_names(paths, common_root(paths))
     jobs = jobs or default_jobs()
     stream = progress if progress is not None else sys.stderr
     reports: list[Report | None] = [None] * len(paths)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        futures = {pool.submit(grade, p, seed, limits, exercises): k
+        futures = {pool.submit(grade, p, seed, limits, exercises, setup=setup): k
                    for k, p in enumerate(paths)}
         for done, future in enumerate(as_completed(futures), start=1):
             k = futures[future]
@@ -71,31 +93,42 @@ def grade_many(
             report.name = names[k]
             reports[k] = report
             gradescope.write_results(out_dir / names[k] / "results.json", report.results)
-            print(f"[{done}/{len(paths)}] {paths[k].name}: {report.results['score']:g} "
-                  f"({report.seconds:.1f} s)", file=stream, flush=True)
+            print(f"[{done}/{len(paths)}] {printable(str(paths[k]), 120)}: "
+                  f"{report.results['score']:g} ({report.seconds:.1f} s)", file=stream,
+                  flush=True)
     final = [r for r in reports if r is not None]
-    write_tables(final, out_dir)
+    write_tables(final, out_dir, tuple(exercises or EXERCISES))
     return final
 
 
-def write_tables(reports: Sequence[Report], out_dir: Path) -> None:
-    """class.csv and pass_rates.csv from graded reports."""
+def write_tables(reports: Sequence[Report], out_dir: Path,
+                 exercises: tuple[str, ...] = tuple(EXERCISES)) -> None:
+    """class.csv (with the copy check) and pass_rates.csv from graded reports."""
     columns: list[str] = []
     for r in reports:
-        for t in r.results["tests"]:
+        for t in r.results.get("tests", []):
             if t["name"] not in columns:
                 columns.append(t["name"])
+    try:
+        kit = kit_fingerprint(exercises)
+    except Exception:  # an unknown exercise name: no kit comparison, the tables still come
+        kit = []
+    matches = {m.name: m for m in compare({r.name: r.fingerprint for r in reports}, kit)}
     with open(out_dir / "class.csv", "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
-        w.writerow(["submission", "total", *columns])
+        w.writerow(["submission", "total", "copy_flag", "closest_match", "similarity",
+                    *columns])
         for r in reports:
-            scores = {t["name"]: t["score"] for t in r.results["tests"]}
-            w.writerow([r.name, r.results["score"], *[scores.get(c, "") for c in columns]])
+            scores = {t["name"]: t["score"] for t in r.results.get("tests", [])}
+            m = matches.get(r.name)
+            w.writerow([r.name, r.results.get("score", 0), m.flag if m else "",
+                        m.closest if m else "", f"{m.similarity:.3f}" if m else "",
+                        *[scores.get(c, "") for c in columns]])
     with open(out_dir / "pass_rates.csv", "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(["test", "max_score", "submissions", "passed", "pass_rate", "mean_score"])
         for c in columns:
-            entries = [t for r in reports for t in r.results["tests"] if t["name"] == c]
+            entries = [t for r in reports for t in r.results.get("tests", []) if t["name"] == c]
             passed = sum(t["status"] == "passed" for t in entries)
             mean = sum(t["score"] for t in entries) / len(entries) if entries else 0.0
             w.writerow([c, entries[0]["max_score"] if entries else "", len(entries), passed,

@@ -2,7 +2,8 @@
 
 Layout of the zip (Gradescope unpacks it into ``/autograder/source``)::
 
-    setup.sh          installs Python, makes /opt/bard-lab-worker (world-readable) with the kit
+    setup.sh          installs Python and bubblewrap; /opt/bard-lab-grader (root only) with the
+                      kit, /opt/bard-lab-worker (world-readable) with numpy and no kit
     run_autograder    grades /autograder/submission into /autograder/results/results.json
     bank/bank-seed.txt the course's secret seed (made readable by root only on the machine)
     kit/              this exact version of the kit (pyproject.toml, bard_lab/), pinned
@@ -14,7 +15,7 @@ edits to the bundled files, PROVENANCE.txt lists them and :func:`build_bundle` w
 (it still builds the bundle).
 
 ``run_autograder`` honours ``BARD_LAB_AUTOGRADER_ROOT`` (default ``/autograder``) and
-``BARD_LAB_GRADER_PYTHON`` (default ``/opt/bard-lab-worker/bin/python``), so the bundle can be
+``BARD_LAB_GRADER_PYTHON`` (default ``/opt/bard-lab-grader/bin/python``), so the bundle can be
 run here in tests.
 
 Example:
@@ -39,30 +40,44 @@ ZIP_NAME = "bard-lab-autograder.zip"
 
 SETUP_SH = """#!/usr/bin/env bash
 # Gradescope runs this once, as root, when it builds the autograder image.
+# Two environments: the grader's (the kit; root only) and the worker's (numpy only, no kit;
+# readable by the unprivileged uids student code runs as).
 set -euo pipefail
 export DEBIAN_FRONTEND=noninteractive
 apt-get update -q
-apt-get install -y -q python3 python3-venv python3-pip
+apt-get install -y -q python3 python3-venv python3-pip bubblewrap util-linux
+umask 022
+python3 -m venv /opt/bard-lab-grader
+/opt/bard-lab-grader/bin/python -m pip install -q /autograder/source/kit
+chmod -R go-rwx /opt/bard-lab-grader
 python3 -m venv /opt/bard-lab-worker
-/opt/bard-lab-worker/bin/python -m pip install -q /autograder/source/kit
+/opt/bard-lab-worker/bin/python -m pip install -q numpy
 chmod -R a+rX,go-w /opt/bard-lab-worker
-chmod 700 /autograder/source/bank
+if /opt/bard-lab-worker/bin/python -I -c "import bard_lab" 2>/dev/null; then
+    echo "setup.sh: the worker environment must not hold the kit" >&2; exit 1
+fi
+chmod 700 /autograder/source /autograder/source/bank
 chmod 600 /autograder/source/bank/bank-seed.txt
-/opt/bard-lab-worker/bin/python -c "import bard_lab; print('bard-lab', bard_lab.__version__)"
+/opt/bard-lab-grader/bin/python -c "import bard_lab; print('bard-lab', bard_lab.__version__)"
 cat /autograder/source/PROVENANCE.txt
 """
 
 RUN_AUTOGRADER = """#!/usr/bin/env bash
 # Gradescope runs this for every submission. Whatever happens, results.json is written.
+# Gradescope gives each submission a container of its own, where namespaces may be refused:
+# the grader accepts the "separated" level there (own uid, no_new_privs, limits, seccomp).
 root="${BARD_LAB_AUTOGRADER_ROOT:-/autograder}"
-python="${BARD_LAB_GRADER_PYTHON:-/opt/bard-lab-worker/bin/python}"
-export BARD_LAB_WORKER_PYTHON="${BARD_LAB_WORKER_PYTHON:-$python}"
+python="${BARD_LAB_GRADER_PYTHON:-/opt/bard-lab-grader/bin/python}"
+export BARD_LAB_WORKER_PYTHON="${BARD_LAB_WORKER_PYTHON:-/opt/bard-lab-worker/bin/python}"
 results="$root/results/results.json"
 mkdir -p "$root/results"
+chmod 700 "$root/source" "$root/results" 2>/dev/null
+chmod -R go-rwx "$root/submission" 2>/dev/null
 rm -f "$results"
 cd "$root" || exit 0
 "$python" -m bard_lab.grading grade --bank "$root/source/bank" "$root/submission" \\
-    --results "$results" --time-limit "${BARD_LAB_TIME_LIMIT:-1}" EXERCISE_OPTIONS
+    --results "$results" --time-limit "${BARD_LAB_TIME_LIMIT:-1}" \\
+    --min-isolation "${BARD_LAB_MIN_ISOLATION:-separated}" EXERCISE_OPTIONS
 if [ ! -s "$results" ]; then
     cat > "$results" <<'JSON'
 {"score": 0, "execution_time": 0,

@@ -29,12 +29,20 @@ class Group:
 
 @dataclass(frozen=True)
 class Exercise:
-    """A graded function: its name, parameter names, points and test groups."""
+    """A graded function: its name, parameter names, points and test groups.
+
+    ``helpers`` are the kit functions the exercise's text lets a student use: while it is
+    graded, those (and ``bard_lab.assign.NotDoneYet``) are all of ``bard_lab`` that the
+    student's code can import (:mod:`bard_lab.grading.standin`). ``reference_module`` is
+    where the kit's own solution lives (to spot copies of it).
+    """
 
     name: str
     params: tuple[str, ...]
     points: float
     groups: tuple[Group, ...]
+    helpers: tuple[str, ...] = ()
+    reference_module: str = ""
 
     def group(self, key: str) -> Group:
         for g in self.groups:
@@ -86,7 +94,7 @@ EXERCISES: dict[str, Exercise] = {
         Group("large", "large, shuffled rings and many messages", "Office numbers need not "
               "be in order or consecutive: the ring list gives the clockwise order."),
         _BAD,
-    )),
+    ), helpers=("bard_lab.topomap.ring_distance",), reference_module="bard_lab.planner"),
     "plan_route": Exercise("plan_route", ("here", "heading", "mail", "ring"), 20, (
         Group("single", "one destination", "A bag for one office is one visit."),
         Group("several", "several stops", "Apply plan_next, deliver all the chosen office's "
@@ -99,7 +107,7 @@ EXERCISES: dict[str, Exercise] = {
               "never visited."),
         Group("large", "large, shuffled rings", "Office numbers need not be in order."),
         _BAD,
-    )),
+    ), helpers=("bard_lab.topomap.ring_distance",), reference_module="bard_lab.planner"),
     "ring_distance": Exercise("ring_distance", ("here", "dest", "ring"), 20, (
         Group("same", "same office: (0, 0)", "Both counts are 0 when dest == here."),
         Group("neighbours", "offices next door", "The office next door is 1 step away one "
@@ -110,7 +118,7 @@ EXERCISES: dict[str, Exercise] = {
               "whatever the office numbers."),
         Group("bad", "bad input raises ValueError", "An office not on the ring, a ring with "
               "repeated offices or an empty ring raises ValueError."),
-    )),
+    ), reference_module="bard_lab.topomap"),
     "detect_openings": Exercise("detect_openings", ("readings", "threshold", "rearm"), 20, (
         Group("clean", "clean doors and corners", "An opening starts at sample i when "
               "readings[i-1] - readings[i] > threshold while the detector is armed."),
@@ -127,7 +135,7 @@ EXERCISES: dict[str, Exercise] = {
               "the threshold is not an opening (it must be more). Index 0 never is."),
         Group("bad", "bad input raises ValueError", "A negative threshold, or a threshold or "
               "rearm that is not finite (nan, inf), raises ValueError."),
-    )),
+    ), reference_module="bard_lab.detect"),
 }
 
 

@@ -1,128 +1,156 @@
-"""Turn a submission (``.py`` or ``.ipynb``) into the source the worker runs.
+"""Find and read submissions safely, and get the code to run from them (parsed in a sandbox).
 
-A ``.py`` file runs as it is. From a notebook only what defines the student's functions is
-kept: imports, function and class definitions, and assignments of literal values
-(``THRESHOLD = 120``). Everything else (robot sessions, simulations, plots, ``check`` calls,
-magics and shell escapes) is dropped and listed, so the grader never re-runs a notebook's
-simulations. A failing import (a package the grader lacks) is reported, not fatal.
+- :func:`find_submissions` walks the folders it is given without following symbolic links:
+  a link inside a submission tree is skipped and reported, never read.
+- :func:`read_submission` opens a file without following a link, checks it is a regular file
+  of at most :data:`MAX_BYTES`, and reads it as text.
+- :func:`extract` runs :mod:`bard_lab.grading.parse` in a sandboxed worker: from a notebook it
+  keeps imports, function and class definitions and literal assignments, and lists what it
+  dropped; for every submission it takes the fingerprint that finds copies. The grader itself
+  never parses student code.
 
-Example:
-    >>> nb = {"cells": [{"cell_type": "code", "source": ["%matplotlib inline\\n", "X = 3\\n",
-    ...       "def f():\\n", "    return X\\n", "f()\\n"]}]}
-    >>> out = extract_notebook(json.dumps(nb))
-    >>> "def f" in out.source, out.dropped
-    (True, ['cell 1: %matplotlib inline (a magic or shell command)', 'cell 1: f() (not a \
-definition)'])
+Example (the parse needs a jail; skipped here)::
+
+    >>> found, problems = find_submissions(["submissions/"])             # doctest: +SKIP
+    >>> extract(found[0], jail, ["plan_next"]).dropped                   # doctest: +SKIP
+    ['cell 4: robot.close() (not a definition)']
 """
 
 from __future__ import annotations
 
-import ast
-import json
+import os
+import stat
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
-KEPT = (ast.Import, ast.ImportFrom, ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)
+from . import parse
+from .jail import Jail
+from .sandbox import Limits, Sandbox
+from .wire import plain
+
 MAX_BYTES = 5 * 1024 * 1024
+SUFFIXES = (".py", ".ipynb")
+PARSE_SOURCE = Path(parse.__file__).read_text(encoding="utf-8")
 
 
 class SubmissionError(ValueError):
-    """The submission cannot be read (not a notebook, too large, unknown type)."""
+    """The submission cannot be read (a link, not a notebook, too large, unknown type)."""
 
 
 @dataclass
 class Extracted:
-    """The code to run, what was dropped from a notebook, and the submission's kind."""
+    """The code to run, what was dropped from a notebook, the kind, and the fingerprint."""
 
     source: str
     kind: str
     dropped: list[str] = field(default_factory=list)
+    fingerprint: list[int] = field(default_factory=list)
 
 
-def _short(text: str, width: int = 70) -> str:
-    line = " ".join(text.strip().split())
-    return line if len(line) <= width else line[: width - 3] + "..."
+def printable(text: str, limit: int = 200) -> str:
+    """``text`` with control characters (CR, ANSI escapes, ...) shown as ``?``, cut to ``limit``.
+
+    Example:
+        >>> printable("a\\rb\\x1b[2Kc")
+        'a?b?[2Kc'
+    """
+    text = str(text)
+    out = "".join(c if c.isprintable() else "?" for c in text[:limit])
+    return out + ("..." if len(text) > limit else "")
 
 
-def _is_literal_assignment(node: ast.stmt) -> bool:
-    value = None
-    if isinstance(node, ast.Assign):
-        targets = node.targets
-        value = node.value
-    elif isinstance(node, ast.AnnAssign) and node.value is not None:
-        targets = [node.target]
-        value = node.value
-    else:
-        return False
-    if not all(isinstance(t, ast.Name) for t in targets):
-        return False
-    try:
-        ast.literal_eval(value)
-    except (ValueError, TypeError, SyntaxError, MemoryError, RecursionError):
-        return False
-    return True
+def find_submissions(paths: Iterable[str | Path]) -> tuple[list[Path], list[str]]:
+    """The .py/.ipynb files under ``paths`` and the problems met (missing, links skipped).
 
-
-def _guarded_import(node: ast.stmt) -> str:
-    code = ast.unparse(node)
-    note = repr(f"[grader] {_short(code, 50)} failed:")
-    return (f"try:\n    {code}\nexcept ImportError as _bard_import_error:\n"
-            f"    print({note}, _bard_import_error)\n")
-
-
-def extract_notebook(text: str) -> Extracted:
-    """Keep a notebook's definitions; list what was dropped (cell numbers from 1)."""
-    try:
-        nb = json.loads(text)
-        cells = nb["cells"]
-        if not isinstance(cells, list):
-            raise TypeError
-    except (ValueError, KeyError, TypeError):
-        raise SubmissionError("this .ipynb file is not a readable notebook (JSON with cells)") \
-            from None
-    kept: list[str] = []
-    dropped: list[str] = []
-    for number, cell in enumerate(cells, start=1):
-        if not isinstance(cell, dict) or cell.get("cell_type") != "code":
-            continue
-        source = cell.get("source", "")
-        source = "".join(source) if isinstance(source, list) else str(source)
-        lines = source.splitlines()
-        if any(line.strip().startswith("%%") for line in lines[:1]):
-            dropped.append(f"cell {number}: {_short(lines[0])} (a cell magic: whole cell)")
-            continue
-        clean = []
-        for line in lines:
-            if line.lstrip().startswith(("%", "!")):
-                dropped.append(f"cell {number}: {_short(line)} (a magic or shell command)")
-                clean.append("")
-            else:
-                clean.append(line)
+    Folders are walked without following links; hidden folders and files are skipped.
+    """
+    found: list[Path] = []
+    problems: list[str] = []
+    for given in paths:
+        p = Path(given)
         try:
-            tree = ast.parse("\n".join(clean))
-        except SyntaxError as exc:
-            dropped.append(f"cell {number}: the whole cell (syntax error at line {exc.lineno}: "
-                           f"{exc.msg})")
+            info = os.lstat(p)
+        except OSError:
+            problems.append(f"no such submission: {printable(str(given))}")
             continue
-        for node in tree.body:
-            if isinstance(node, (ast.Import, ast.ImportFrom)):
-                kept.append(_guarded_import(node))
-            elif isinstance(node, KEPT) or _is_literal_assignment(node):
-                kept.append(ast.unparse(node) + "\n")
-            else:
-                dropped.append(f"cell {number}: {_short(ast.unparse(node))} (not a definition)")
-    return Extracted("\n".join(kept), "ipynb", dropped)
+        if stat.S_ISLNK(info.st_mode) and not p.is_dir():
+            problems.append(f"{printable(str(given))} is a symbolic link: not read")
+            continue
+        if p.is_dir():
+            for folder, dirs, files in os.walk(p, followlinks=False):
+                dirs[:] = sorted(d for d in dirs if not d.startswith(".")
+                                 and not os.path.islink(os.path.join(folder, d)))
+                for name in sorted(files):
+                    full = Path(folder) / name
+                    if name.startswith(".") or full.suffix.lower() not in SUFFIXES:
+                        continue
+                    if os.path.islink(full):
+                        problems.append(f"{printable(str(full))} is a symbolic link: not read")
+                        continue
+                    found.append(full)
+        elif stat.S_ISREG(info.st_mode):
+            found.append(p)
+        else:
+            problems.append(f"{printable(str(given))} is not a regular file")
+    return found, problems
 
 
-def extract(path: str | Path) -> Extracted:
-    """Read a ``.py`` or ``.ipynb`` submission (SubmissionError when it cannot be read)."""
+def read_submission(path: str | Path) -> tuple[str, str]:
+    """(kind, text) of a submission file; SubmissionError when it must not or cannot be read."""
     path = Path(path)
+    name = printable(path.name)
     suffix = path.suffix.lower()
-    if suffix not in (".py", ".ipynb"):
-        raise SubmissionError(f"{path.name}: a submission must be a .py or .ipynb file")
-    if path.stat().st_size > MAX_BYTES:
-        raise SubmissionError(f"{path.name} is larger than {MAX_BYTES // 1024 // 1024} MB")
-    text = path.read_bytes().decode("utf-8", errors="replace")
-    if suffix == ".py":
-        return Extracted(text, "py")
-    return extract_notebook(text)
+    if suffix not in SUFFIXES:
+        raise SubmissionError(f"{name}: a submission must be a .py or .ipynb file")
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError as exc:
+        if os.path.islink(path):
+            raise SubmissionError(f"{name} is a symbolic link: the grader does not follow "
+                                  "links; submit the file itself") from None
+        raise SubmissionError(f"{name} cannot be read: {exc.strerror}") from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise SubmissionError(f"{name} is not a regular file")
+        if info.st_size > MAX_BYTES:
+            raise SubmissionError(f"{name} is larger than {MAX_BYTES // 1024 // 1024} MB")
+        with os.fdopen(fd, "rb", closefd=False) as f:
+            data = f.read(MAX_BYTES + 1)
+    finally:
+        os.close(fd)
+    if len(data) > MAX_BYTES:
+        raise SubmissionError(f"{name} is larger than {MAX_BYTES // 1024 // 1024} MB")
+    return suffix[1:], data.decode("utf-8", errors="replace")
+
+
+def extract(path: str | Path, jail: Jail, names: list[str],
+            limits: Limits | None = None) -> Extracted:
+    """Read ``path`` and parse it in a sandboxed worker; SubmissionError when that fails."""
+    kind, text = read_submission(path)
+    limits = limits or Limits()
+    parse_limits = Limits(case_cpu_s=limits.load_cpu_s, load_cpu_s=limits.load_cpu_s,
+                          as_mb=limits.as_mb, cpu_s=limits.cpu_s)
+    with Sandbox(PARSE_SOURCE, "parse.py", jail, {}, parse_limits) as box:
+        outcome = box.call("parse_submission", ("kind", "text", "names"),
+                           (kind, text, list(names)))
+    name = printable(Path(path).name)
+    if outcome.status != "ok":
+        why = {"timeout": "it took too long to read",
+               "raised": f"{(outcome.exc or {}).get('type', 'an error')} while reading it"
+               }.get(outcome.status, outcome.detail or "the reader stopped (memory limit?)")
+        raise SubmissionError(f"{name} could not be read within the grader's limits: {why}")
+    reply: Any = plain(outcome.value)
+    if not isinstance(reply, dict):
+        raise SubmissionError(f"{name} could not be read")
+    if reply.get("error"):
+        raise SubmissionError(f"{name}: {printable(str(reply['error']), 300)}")
+    source = "".join(x for x in reply.get("code") or [] if isinstance(x, str)) \
+        if kind == "ipynb" else text
+    packed = "".join(x for x in reply.get("fingerprint") or [] if isinstance(x, str))
+    tokens = [int(packed[k: k + 4], 16) for k in range(0, len(packed) - 3, 4)
+              if all(c in "0123456789abcdef" for c in packed[k: k + 4])]
+    dropped = [printable(str(x), 200) for x in reply.get("dropped") or []][:parse.MAX_DROPPED]
+    return Extracted(source, kind, dropped, tokens)

@@ -26,7 +26,7 @@ from .sandbox import CallResult
 
 @dataclass(frozen=True)
 class Verdict:
-    """``status``: passed, failed, not_done, timeout, crash, missing, unloadable."""
+    """``status``: passed, failed, not_done, timeout, crash, badframe, missing, unloadable."""
 
     status: str
     message: str = ""
@@ -244,7 +244,7 @@ def _detector_message(case: Case, got: list[int]) -> str:
 def judge(case: Case, outcome: CallResult) -> Verdict:
     """Pass or fail, and for a failure what was expected, what came back, and why."""
     name = exercise(case.exercise).name
-    if outcome.status in ("timeout", "crash", "missing", "unloadable"):
+    if outcome.status in ("timeout", "crash", "badframe", "missing", "unloadable"):
         return _not_answered(case, outcome)
     where = f"Situation: {situation(case)}"
     if outcome.status == "raised":
@@ -319,6 +319,9 @@ def _not_answered(case: Case, outcome: CallResult) -> Verdict:
     if outcome.status == "timeout":
         return Verdict("timeout", f"Situation: {situation(case)}\nYour function did not finish "
                                   f"within the time limit (an endless loop?)")
+    if outcome.status == "badframe":
+        return Verdict("badframe", f"Situation: {situation(case)}\nYour function's answer could "
+                                   f"not be read: {outcome.detail}")
     if outcome.status == "crash":
         return Verdict("crash", f"Situation: {situation(case)}\nThe process running your code "
                                 f"stopped: {outcome.detail}")

@@ -1,297 +1,120 @@
-"""Start, feed, time and clean up the worker process that runs a student's code.
+"""One worker process for one submission and one exercise: start it, time it, end it.
 
-One :class:`Sandbox` holds one submission. It starts a worker (:mod:`bard_lab.grading.worker`)
-lazily, keeps it for every case, and replaces it only after a timeout or a crash. The worker
-talks over two private pipes (never stdout); its stdout and stderr go to a third pipe that is
-drained, capped and kept only as text to show.
+A :class:`Sandbox` starts a worker (:mod:`bard_lab.grading.worker`) in a jail
+(:mod:`bard_lab.grading.jail`) with the student's source and the stand-in ``bard_lab`` of
+the exercise, and runs calls in it one at a time. A fresh worker serves each submission and
+exercise, and replaces the last one only after a timeout or a crash, so nothing a submission
+does can reach another submission or another exercise.
 
-When the grader runs as root, each parallel worker runs as its own unprivileged uid (by
-default 65100 + slot, an id with no account, group ``nogroup``), so per-user limits (process
-count) never let one submission starve another, and every process a submission leaves
-behind can be found and killed by uid. Without root the worker runs as the same user, with the
-same limits, and its leftovers are found by session and parent.
+Time limits count the worker's **CPU time**, read from ``/proc`` by the grader (never from
+the worker's word), with a wall-clock backstop for a worker that sleeps or blocks, so a
+submission gets the same verdicts on an idle and on a loaded machine. The worker's stdout and
+stderr go nowhere: what a submission prints is never read. Replies are decoded with bounds
+(:mod:`bard_lab.grading.wire`); a bad reply fails that call, never the grader.
 
-Example:
-    >>> with Sandbox("def f(x):\\n    return x + 1\\n", "sub.py") as box:  # doctest: +SKIP
-    ...     box.call("f", ("x",), (41,)).value
+Example (the jail needs root or ``level="none"``; skipped here)::
+
+    >>> jail = Jail("none", sys.executable)                          # doctest: +SKIP
+    >>> with Sandbox("def f(x):\\n    return x + 1\\n", "sub.py", jail, {}) as box:
+    ...     box.call("f", ("x",), (41,)).value                       # doctest: +SKIP
     {'t': 'int', 'v': 42}
 """
 
 from __future__ import annotations
 
-import fcntl
-import json
 import os
 import pickle
-import pwd
-import secrets
 import selectors
 import shutil
 import signal
 import struct
-import sys
-import tempfile
-import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from .errors import GraderError
+from .jail import NONE, SEALED, Jail
+from .slots import clean_uid
+from .wire import MAX_FRAME, BadFrame, decode
 
 WORKER_SOURCE = (Path(__file__).with_name("worker.py")).read_text(encoding="utf-8")
-DEFAULT_WORKER_PYTHON = "/opt/bard-lab-worker/bin/python"
-UID_BASE = 65100
-NOGROUP_GID = 65534
-MAX_FRAME = 8 * 1024 * 1024
-_slot_lock = threading.Lock()
+TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
+POLL_S = 0.02
 
 
 @dataclass(frozen=True)
 class Limits:
-    """Limits applied to every worker (seconds, MB, counts)."""
+    """Limits of every worker: CPU seconds (``*_cpu_s``), wall backstops, sizes, counts."""
 
-    case_s: float = 1.0
-    load_s: float = 10.0
-    cpu_s: int = 60
+    case_cpu_s: float = 1.0
+    load_cpu_s: float = 10.0
+    exercise_cpu_s: float = 20.0  # CPU time for all of one exercise's cases
+    cpu_s: int = 60  # RLIMIT_CPU of one worker process
     as_mb: int = 768
     fsize_mb: int = 1
     nofile: int = 64
-    nproc: int = 32
-    output_chars: int = 4000
+    nproc: int = 16  # threads: new processes are refused by the seccomp filter
     max_timeouts: int = 3
     max_crashes: int = 5  # crashes and MemoryErrors in one exercise
-    exercise_s: float = 20.0  # wall time for all of one exercise's cases
-    shrink_s: float = 2.0  # wall time for shrinking one test group's failure
+    shrink_s: float = 2.0  # wall time for shrinking one group's visible counterexample
+    wall_factor: float = 5.0  # wall backstop = wall_factor * CPU limit + wall_extra_s
+    wall_extra_s: float = 2.0
+
+    def wall(self, cpu_s: float) -> float:
+        """The wall-clock backstop for a CPU budget of ``cpu_s``."""
+        return self.wall_factor * cpu_s + self.wall_extra_s
+
+    def for_worker(self) -> dict[str, int]:
+        return {"cpu_s": self.cpu_s, "as_mb": self.as_mb, "fsize_mb": self.fsize_mb,
+                "nofile": self.nofile, "nproc": self.nproc}
 
 
 @dataclass
 class CallResult:
     """What happened when the worker ran one call.
 
-    ``status``: "ok" (returned ``value``, a typed description), "raised" (``exc``: type, mro,
-    msg), "missing" (no such function), "timeout", "crash" (the worker died: ``detail``) or
-    "unloadable" (the submission did not load: ``detail``).
+    ``status``: "ok" (returned ``value``, a checked description), "raised" (``exc``: type,
+    mro, msg), "missing" (no such function), "timeout", "crash" (the worker died:
+    ``detail``), "badframe" (an answer the grader will not read: ``detail``) or "unloadable"
+    (the submission did not load: ``detail``). ``cpu_s`` is the worker's CPU time for it
+    when it was measured.
     """
 
     status: str
     value: Any = None
     exc: dict | None = None
     mutated: list[str] = field(default_factory=list)
-    seconds: float = 0.0
+    cpu_s: float = 0.0
     detail: str = ""
+    seconds: float = 0.0  # wall time (the in-notebook check's measure)
 
 
-def is_root() -> bool:
-    return os.geteuid() == 0
+def _clean_text(value: Any, limit: int = 2000) -> str:
+    """Text from the worker, as printable text (no control characters), at most ``limit``."""
+    text = value if isinstance(value, str) else ""
+    return "".join(c if c.isprintable() or c in "\n\t" else "?" for c in text[:limit])
 
 
-def worker_python() -> str:
-    """The interpreter the worker runs on.
-
-    ``BARD_LAB_WORKER_PYTHON`` if set; else ``/opt/bard-lab-worker/bin/python`` (built by
-    ``.ci/worker-env.sh``) if it exists; else, when not root, this interpreter. As root there
-    must be an interpreter the unprivileged worker can run: a GraderError says how to build it.
-    """
-    chosen = os.environ.get("BARD_LAB_WORKER_PYTHON")
-    if chosen:
-        if not os.access(chosen, os.X_OK):
-            raise GraderError(f"BARD_LAB_WORKER_PYTHON={chosen!r} is not an executable file")
-        return chosen
-    if os.access(DEFAULT_WORKER_PYTHON, os.X_OK):
-        return DEFAULT_WORKER_PYTHON
-    if not is_root():
-        return sys.executable
-    raise GraderError(
-        "running as root, the grader needs an interpreter the unprivileged worker can run: "
-        "build it with `sudo bash .ci/worker-env.sh` (it makes /opt/bard-lab-worker) or set "
-        "BARD_LAB_WORKER_PYTHON"
-    )
-
-
-# ---- uid slots (root only) ------------------------------------------------------------------
-class Slot:
-    """An unprivileged uid reserved for one worker at a time, across processes (flock)."""
-
-    def __init__(self) -> None:
-        self.uid = os.getuid()
-        self.gid = os.getgid()
-        self._lock_fd: int | None = None
-        if not is_root():
-            return
-        base = int(os.environ.get("BARD_LAB_WORKER_UID_BASE", UID_BASE))
-        with _slot_lock:
-            for uid in range(base, base + 512):
-                try:
-                    pwd.getpwuid(uid)
-                    continue  # a real account: never borrow it
-                except KeyError:
-                    pass
-                path = f"{tempfile.gettempdir()}/bard-lab-worker-{uid}.lock"
-                fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o600)
-                try:
-                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                except OSError:
-                    os.close(fd)
-                    continue
-                self.uid, self.gid, self._lock_fd = uid, NOGROUP_GID, fd
-                kill_uid(uid)  # anything a crashed earlier run left behind
-                return
-        raise GraderError("no free worker uid slot (512 in use)")
-
-    def release(self) -> None:
-        if self._lock_fd is not None:
-            kill_uid(self.uid)
-            remove_files_of(self.uid)
-            os.close(self._lock_fd)
-            self._lock_fd = None
-
-
-SHARED_TEMP = ("/tmp", "/var/tmp", "/dev/shm")
-
-
-def remove_files_of(uid: int, folders: tuple[str, ...] = SHARED_TEMP) -> int:
-    """Remove what ``uid`` (a worker's own uid) left in the shared temporary folders."""
-    if uid == 0 or uid == os.getuid():
-        raise GraderError(f"refusing to remove every file of uid {uid}")
-    removed = 0
-    for folder in folders:
-        try:
-            entries = list(os.scandir(folder))
-        except OSError:
-            continue
-        for entry in entries:
-            try:
-                if entry.stat(follow_symlinks=False).st_uid != uid:
-                    continue
-                if entry.is_dir(follow_symlinks=False):
-                    shutil.rmtree(entry.path, ignore_errors=True)
-                else:
-                    os.unlink(entry.path)
-                removed += 1
-            except OSError:
-                pass
-    return removed
-
-
-def _proc_entries() -> list[tuple[int, int, int, int]]:
-    """(pid, ppid, sid, real uid) of every live process (Linux /proc; zombies left out).
-
-    The uid comes from ``status``: a process that changed its uid is not "dumpable", so its
-    /proc folder belongs to root whatever its uid.
-    """
-    out = []
-    for name in os.listdir("/proc"):
-        if not name.isdigit():
-            continue
-        try:
-            with open(f"/proc/{name}/stat", "rb") as f:
-                stat = f.read().decode(errors="replace")
-            with open(f"/proc/{name}/status", "rb") as f:
-                status = f.read().decode(errors="replace")
-        except OSError:
-            continue
-        rest = stat.rsplit(")", 1)[-1].split()
-        if rest[0] in ("Z", "X"):
-            continue
-        uid = -1
-        for line in status.splitlines():
-            if line.startswith("Uid:"):
-                uid = int(line.split()[1])
-                break
-        out.append((int(name), int(rest[1]), int(rest[3]), uid))
-    return out
-
-
-def kill_uid(uid: int) -> int:
-    """SIGKILL every process of ``uid`` until none is left; return how many were killed."""
-    if uid == 0 or uid == os.getuid():
-        raise GraderError(f"refusing to kill every process of uid {uid}")
-    killed = 0
-    for _ in range(100):
-        pids = [pid for pid, _pp, _sid, u in _proc_entries() if u == uid]
-        if not pids:
-            return killed
-        for pid in pids:
-            try:
-                os.kill(pid, signal.SIGKILL)
-                killed += 1
-            except OSError:
-                pass
-        time.sleep(0.002)
-    return killed
-
-
-def _has_token(pid: int, token: bytes) -> bool:
-    try:
-        with open(f"/proc/{pid}/environ", "rb") as f:
-            return token in f.read()
-    except OSError:
-        return False
-
-
-def kill_tree(root_pid: int, token: str = "") -> None:
-    """SIGKILL the worker and everything it started (cleanup without root).
-
-    The family is every descendant of ``root_pid`` (by parent), every process of its session,
-    and every process whose environment carries the worker's ``token`` (which also finds a
-    double-forked daemon that init adopted). Members are stopped (SIGSTOP) while the family is
-    still being found, so none can fork more, then all are killed.
-    """
-    mark = f"BARD_LAB_WORKER_TOKEN={token}".encode() if token else b""
-    family = {root_pid}
-    for _ in range(50):
-        entries = _proc_entries()
-        found = set(family)
-        grew = True
-        while grew:
-            grew = False
-            for pid, ppid, sid, _uid in entries:
-                if pid not in found and (ppid in found or sid == root_pid
-                                         or (mark and _has_token(pid, mark))):
-                    found.add(pid)
-                    grew = True
-        alive = {pid for pid, *_ in entries}
-        new = (found - family) & alive
-        family = found & alive
-        for pid in family:
-            try:
-                os.kill(pid, signal.SIGSTOP)
-            except OSError:
-                pass
-        if not new:
-            break
-    for pid in family:
-        try:
-            os.kill(pid, signal.SIGKILL)
-        except OSError:
-            pass
-
-
-def _count_my_processes() -> int:
-    uid = os.getuid()
-    return sum(1 for *_x, u in _proc_entries() if u == uid)
-
-
-# ---- the sandbox ----------------------------------------------------------------------------
 class Sandbox:
-    """One submission's worker; ``call`` runs one function call in it with a time limit."""
+    """One submission's worker for one exercise; ``call`` runs one call with a time limit."""
 
-    def __init__(self, source: str, filename: str, limits: Limits | None = None) -> None:
+    def __init__(self, source: str, filename: str, jail: Jail, standin: dict[str, str],
+                 limits: Limits | None = None) -> None:
         self.source = source
         self.filename = filename
+        self.jail = jail
+        self.standin = dict(standin)
         self.limits = limits or Limits()
-        self.python = worker_python()
-        self.slot = Slot()
-        self.output = ""  # what the submission printed (capped)
-        self.output_dropped = 0
         self.load_error: str | None = None
-        self.isolation: dict = {}  # what the worker achieved (network, pid_namespace, uid)
+        self.notes: list[str] = []  # imports that failed while loading (the student's lines)
         self.starts = 0
-        self._proc: Any = None
+        self.cpu_used_s = 0.0  # CPU of every call so far
+        self._started: Any = None
         self._call_id = 0
-        self._cwd: str | None = None
-        self._token = ""
+        self._calls = 0  # calls since this worker started
+        self._cpu_mark = 0.0  # the worker's CPU time when cpu_used_s was last brought up
 
     # -- lifetime --
     def __enter__(self) -> Sandbox:
@@ -301,79 +124,78 @@ class Sandbox:
         self.close()
 
     def close(self) -> None:
-        """Stop the worker and everything it started; remove its working folder."""
+        """Stop the worker and everything it left."""
         self._stop()
-        self.slot.release()
 
     def _start(self) -> None:
-        import subprocess
-
         self.starts += 1
-        self._token = secrets.token_hex(12)
-        self._cwd = tempfile.mkdtemp(prefix="bard-grade-")
-        if is_root():
-            os.chown(self._cwd, self.slot.uid, self.slot.gid)
         to_r, to_w = os.pipe()
         from_r, from_w = os.pipe()
-        out_r, out_w = os.pipe()
-        nproc = self.limits.nproc if is_root() else _count_my_processes() + 2 * self.limits.nproc
-        config = {
-            "uid": self.slot.uid, "gid": self.slot.gid, "cwd": self._cwd,
-            "cpu_s": self.limits.cpu_s, "as_mb": self.limits.as_mb,
-            "fsize_mb": self.limits.fsize_mb, "nofile": self.limits.nofile, "nproc": nproc,
-        }
-        env = {
-            "PATH": "/usr/local/bin:/usr/bin:/bin", "HOME": self._cwd, "TMPDIR": self._cwd,
-            "LANG": "C.UTF-8", "MPLBACKEND": "Agg", "MPLCONFIGDIR": self._cwd,
-            "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-            "BARD_LAB_WORKER_TOKEN": self._token,
-        }
         try:
-            self._proc = subprocess.Popen(
-                [self.python, "-I", "-c", WORKER_SOURCE, str(to_r), str(from_w),
-                 json.dumps(config)],
-                stdin=subprocess.DEVNULL, stdout=out_w, stderr=out_w, pass_fds=(to_r, from_w),
-                cwd=self._cwd, env=env, start_new_session=True, close_fds=True,
-            )
-        finally:
-            for fd in (to_r, from_w, out_w):
+            self._started = self.jail.start(WORKER_SOURCE, (to_r, from_w))
+        except (OSError, GraderError) as exc:
+            for fd in (to_r, to_w, from_r, from_w):
                 os.close(fd)
-        self._to, self._from, self._out = to_w, from_r, out_r
+            raise GraderError(f"cannot start the worker: {exc}") from None
+        finally:
+            if self._started is not None:
+                os.close(to_r)
+                os.close(from_w)
+        self._to, self._from = to_w, from_r
         os.set_blocking(self._to, False)
-        os.set_blocking(self._out, False)
         self._buf = bytearray()
         self._sel = selectors.DefaultSelector()
-        self._sel.register(self._from, selectors.EVENT_READ, "reply")
-        self._sel.register(self._out, selectors.EVENT_READ, "output")
-        self._send(pickle.dumps((self.source, self.filename)), time.monotonic() + 5)
+        self._sel.register(self._from, selectors.EVENT_READ)
+        self._calls, self._cpu_mark = 0, 0.0
+        orders = {"source": self.source, "filename": self.filename, "standin": self.standin,
+                  "limits": self.limits.for_worker(), "seccomp": True,
+                  "require_seccomp": self.jail.level != NONE}
+        self._send(pickle.dumps(orders), time.monotonic() + 10)
 
     def _stop(self) -> None:
-        proc, self._proc = self._proc, None
-        if proc is None:
+        started, self._started = self._started, None
+        if started is None:
             return
-        if is_root():
-            try:
-                os.killpg(proc.pid, signal.SIGKILL)  # the worker and its process group
-            except OSError:
-                pass
-        else:
-            kill_tree(proc.pid, self._token)  # first: its children are still linked to it
+        proc = started.proc
+        started.alive_s = self._cpu_of(started.pid)
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except OSError:
+            pass
+        try:
+            os.kill(started.pid, signal.SIGKILL)
+        except OSError:
+            pass
         try:
             proc.wait(timeout=5)
         except Exception:  # pragma: no cover - a process that survives SIGKILL
             pass
-        if is_root():
-            kill_uid(self.slot.uid)  # anything else running as the worker's uid
-        self._drain_output()
+        if started.alive_s:  # the worker's CPU time up to its end
+            self.cpu_used_s += max(0.0, started.alive_s - self._cpu_mark)
+        if self.jail.slot is not None and self.jail.level != SEALED:
+            clean_uid(self.jail.uid)  # sealed: its PID and IPC namespaces and tmpfs are gone
         self._sel.close()
-        for fd in (self._to, self._from, self._out):
+        for fd in (self._to, self._from):
             try:
                 os.close(fd)
             except OSError:
                 pass
-        if self._cwd:
-            shutil.rmtree(self._cwd, ignore_errors=True)
-            self._cwd = None
+        if started.workdir:
+            shutil.rmtree(started.workdir, ignore_errors=True)
+
+    # -- time --
+    def _cpu(self) -> float:
+        """The worker's CPU seconds so far (user + system, its waited-for children too)."""
+        return self._cpu_of(self._started.pid) if self._started is not None else 0.0
+
+    @staticmethod
+    def _cpu_of(pid: int) -> float:
+        try:
+            with open(f"/proc/{pid}/stat", "rb") as f:
+                fields = f.read().rsplit(b")", 1)[1].split()
+        except (OSError, IndexError, AttributeError):
+            return 0.0
+        return sum(int(x) for x in fields[11:15]) * TICK_S
 
     # -- channel --
     def _send(self, payload: bytes, deadline: float) -> bool:
@@ -387,59 +209,53 @@ class Sandbox:
                 pass
             except OSError:
                 return False
-            left = deadline - time.monotonic()
-            if left <= 0:
+            if time.monotonic() > deadline:
                 return False
-            self._wait_any(min(left, 0.05))
+            time.sleep(0.001)
         return True
 
-    def _wait_any(self, timeout: float) -> None:
-        for key, _ in self._sel.select(timeout):
-            if key.data == "output":
-                self._drain_output()
+    def _receive(self, cpu_limit_s: float, cpu_start: float | None = None,
+                 out: bytearray | None = None) -> dict | str:
+        """The next reply (checked), or "timeout" / "crash" / "bad:" and why.
 
-    def _drain_output(self) -> None:
-        """Read what the worker printed (at most 1 MB a call, so a flood cannot stall us)."""
-        for _ in range(16):
-            try:
-                chunk = os.read(self._out, 65536)
-            except (BlockingIOError, OSError, ValueError):
-                return
-            if not chunk:
-                try:
-                    self._sel.unregister(self._out)
-                except (KeyError, ValueError):
-                    pass
-                return
-            room = self.limits.output_chars - len(self.output)
-            text = chunk.decode("utf-8", errors="replace")
-            self.output += text[: max(room, 0)]
-            self.output_dropped += max(len(text) - max(room, 0), 0)
-
-    def _receive(self, deadline: float) -> dict | str:
-        """The next reply as a dict, or "timeout" / "crash" / "protocol"."""
+        The worker's CPU time is read only while it is slow to answer (every POLL_S), from
+        ``cpu_start`` (the first time it is slow, when not given). ``out`` is what is still
+        to be written to the worker while waiting.
+        """
+        deadline = time.monotonic() + self.limits.wall(cpu_limit_s)
+        waited = cpu_start is not None
         while True:
             if len(self._buf) >= 4:
                 (size,) = struct.unpack(">I", self._buf[:4])
                 if size > MAX_FRAME:
-                    return "protocol"
+                    return f"bad:the answer is larger than {MAX_FRAME // 1024} KB"
                 if len(self._buf) >= 4 + size:
-                    payload = bytes(self._buf[4 : 4 + size])
+                    payload = bytes(self._buf[4: 4 + size])
                     del self._buf[: 4 + size]
                     try:
-                        reply = json.loads(payload)
-                    except ValueError:
-                        return "protocol"
-                    return reply if isinstance(reply, dict) else "protocol"
-            left = deadline - time.monotonic()
-            if left <= 0:
+                        return decode(payload)
+                    except BadFrame as exc:
+                        return f"bad:{exc}"
+            now = time.monotonic()
+            if waited:
+                cpu = self._cpu()
+                cpu_start = cpu if cpu_start is None else cpu_start
+                if cpu - cpu_start > cpu_limit_s:
+                    return "timeout"
+            if now >= deadline:
                 return "timeout"
-            for key, _ in self._sel.select(left):
-                if key.data == "output":
-                    self._drain_output()
+            events = self._sel.select(min(POLL_S, deadline - now))
+            if not events:
+                waited = True
+            for key, _mask in events:
+                if key.fd == self._to:
+                    if out is not None and out and not self._flush(out):
+                        return "crash"
+                    if out is not None and not out:
+                        self._sel.unregister(self._to)
                     continue
                 try:
-                    chunk = os.read(self._from, 1 << 20)
+                    chunk = os.read(self._from, 1 << 18)
                 except OSError:
                     chunk = b""
                 if not chunk:
@@ -447,7 +263,7 @@ class Sandbox:
                 self._buf += chunk
 
     def _exit_detail(self) -> str:
-        proc = self._proc
+        proc = self._started.proc if self._started else None
         if proc is None:
             return "the worker stopped"
         try:
@@ -459,12 +275,9 @@ class Sandbox:
                 name = signal.Signals(-code).name
             except ValueError:
                 name = str(-code)
-            hint = {
-                "SIGKILL": " (killed: memory or CPU limit?)",
-                "SIGXCPU": " (CPU time limit)",
-                "SIGXFSZ": " (file size limit)",
-                "SIGSEGV": " (crashed)",
-            }.get(str(name), "")
+            hint = {"SIGKILL": " (killed: memory or CPU limit?)", "SIGXCPU": " (CPU time limit)",
+                    "SIGXFSZ": " (file size limit)", "SIGSEGV": " (crashed)",
+                    "SIGSYS": " (a forbidden system call)"}.get(str(name), "")
             return f"the worker process was ended by {name}{hint}"
         return f"the worker process exited with code {code} (os._exit or a crash?)"
 
@@ -472,62 +285,136 @@ class Sandbox:
         """Start the worker if needed; return None, or why the submission cannot run."""
         if self.load_error is not None:
             return self.load_error
-        if self._proc is not None:
+        if self._started is not None:
             return None
         self._start()
-        reply = self._receive(time.monotonic() + self.limits.load_s)
+        reply = self._receive(self.limits.load_cpu_s)
         if isinstance(reply, dict) and reply.get("loaded") is True:
-            if isinstance(reply.get("isolation"), dict):
-                self.isolation = {k: reply["isolation"].get(k)
-                                  for k in ("network", "pid_namespace", "uid")}
+            self.notes = [_clean_text(n, 400) for n in reply.get("notes") or []][:20]
             return None
+        if isinstance(reply, dict) and reply.get("jail"):
+            self._stop()
+            raise GraderError(f"the worker could not lock itself down: {reply['jail']}")
         if isinstance(reply, dict):
-            err = reply.get("error") or {}
-            detail = f"{err.get('type', 'error')}: {err.get('msg', '')}".strip()
-            trace = str(reply.get("trace", ""))
+            err = reply.get("error") if isinstance(reply.get("error"), dict) else {}
+            detail = f"{_clean_text(err.get('type'), 100)}: {_clean_text(err.get('msg'))}"
+            trace = _clean_text(reply.get("trace"))
             self.load_error = f"your code failed while loading: {detail}\n{trace}".rstrip()
         elif reply == "timeout":
-            self.load_error = (
-                f"your code did not finish loading within {self.limits.load_s:g} s "
-                "(an endless loop, or a long computation at the top level?)"
-            )
+            self.load_error = (f"your code did not finish loading within "
+                               f"{self.limits.load_cpu_s:g} s of CPU time (an endless loop, or "
+                               "a long computation at the top level?)")
+        elif reply.startswith("bad:"):
+            self.load_error = "your code stopped the grader's worker while loading"
         else:
-            self.load_error = f"your code stopped the grader's worker while loading: " \
-                f"{self._exit_detail()}"
+            self.load_error = ("your code stopped the grader's worker while loading: "
+                               f"{self._exit_detail()}")
         self._stop()
         return self.load_error
 
     def call(self, fn_name: str, param_names: tuple[str, ...], args: tuple) -> CallResult:
         """Run ``fn_name(*args)`` in the worker; never raises for anything the code does."""
-        problem = self.ensure_started()
-        if problem is not None:
-            return CallResult("unloadable", detail=problem)
-        self._call_id += 1
-        call_id = self._call_id
-        payload = pickle.dumps((call_id, fn_name, tuple(param_names), tuple(args)))
-        start = time.monotonic()
-        deadline = start + self.limits.case_s
-        if not self._send(payload, deadline):
-            self._stop()
-            return CallResult("timeout", seconds=time.monotonic() - start)
-        reply = self._receive(deadline)
-        seconds = time.monotonic() - start
+        return next(self.call_many(fn_name, param_names, [args]))
+
+    def call_many(self, fn_name: str, param_names: tuple[str, ...], arg_list: list[tuple],
+                  window: int = 32) -> Iterator[CallResult]:
+        """Results of ``fn_name(*args)`` for each ``args``, in order, the calls pipelined.
+
+        Up to ``window`` calls are in the pipe at once, so a round trip per call is not
+        waited for; each call still gets its own CPU limit, counted from the answer before
+        it. After a timeout or a crash the worker is replaced and the calls that were in
+        flight are sent again. Closing the iterator early stops the worker.
+        """
+        pending = [pickle.dumps((0, fn_name, tuple(param_names), tuple(args)))
+                   for args in arg_list]
+        names = tuple(param_names)
+        done = 0
+        try:
+            while done < len(pending):
+                problem = self.ensure_started()
+                if problem is not None:
+                    for _ in range(done, len(pending)):
+                        yield CallResult("unloadable", detail=problem)
+                    return
+                first_id, base = self._call_id + 1, done
+                sent = done
+                out = bytearray()
+                restart = False
+                while done < len(pending) and not restart:
+                    while sent < len(pending) and sent - done < window:
+                        self._call_id += 1
+                        call = pickle.loads(pending[sent])
+                        body = pickle.dumps((self._call_id, *call[1:]))
+                        out += struct.pack(">I", len(body)) + body
+                        sent += 1
+                    if out and not self._flush(out):
+                        self._stop()
+                        yield CallResult("crash", detail="the worker stopped reading")
+                        done += 1
+                        break
+                    reply = self._receive_flushing(out)
+                    result = self._result(reply, first_id + done - base, names)
+                    self._calls += 1
+                    if self._calls % 16 == 0:
+                        cpu = max(0.0, self._cpu() - self._cpu_mark)
+                        self._cpu_mark += cpu
+                        self.cpu_used_s += cpu
+                    done += 1
+                    if result.status in ("timeout", "crash", "badframe"):
+                        self._stop()
+                        restart = True
+                    yield result
+        finally:
+            if done < len(pending) and self._started is not None:
+                self._stop()
+
+    def _flush(self, out: bytearray) -> bool:
+        """Write as much of ``out`` as the pipe takes now; False if the worker is gone."""
+        try:
+            n = os.write(self._to, out)
+        except BlockingIOError:
+            return True
+        except OSError:
+            return False
+        del out[:n]
+        return True
+
+    def _receive_flushing(self, out: bytearray) -> dict | str:
+        """:meth:`_receive` that keeps writing ``out`` while it waits."""
+        if not out:
+            return self._receive(self.limits.case_cpu_s)
+        try:
+            self._sel.register(self._to, selectors.EVENT_WRITE)
+        except (KeyError, ValueError):
+            pass
+        try:
+            return self._receive(self.limits.case_cpu_s, out=out)
+        finally:
+            try:
+                self._sel.unregister(self._to)
+            except (KeyError, ValueError):
+                pass
+
+    def _result(self, reply: dict | str, call_id: int, param_names: tuple[str, ...]
+                ) -> CallResult:
         if reply == "timeout":
-            self._stop()
-            return CallResult("timeout", seconds=seconds)
-        if reply in ("crash", "protocol") or reply.get("id") != call_id:
-            detail = (
-                self._exit_detail() if reply == "crash"
-                else "the worker sent something that is not an answer"
-            )
-            self._stop()
-            return CallResult("crash", seconds=seconds, detail=detail)
-        mutated = [str(x) for x in reply.get("mutated") or [] if isinstance(x, str)]
+            return CallResult("timeout")
+        if isinstance(reply, str) and reply.startswith("bad:"):
+            return CallResult("badframe", detail=reply[4:])
+        if reply == "crash" or not isinstance(reply, dict) or reply.get("id") != call_id:
+            detail = (self._exit_detail() if reply == "crash"
+                      else "the worker sent something that is not an answer")
+            return CallResult("crash", detail=detail)
+        mutated = [_clean_text(x, 40) for x in reply.get("mutated") or []
+                   if isinstance(x, str) and x in param_names]
         if reply.get("missing"):
-            found = reply.get("found")
+            found = _clean_text(reply.get("found"), 100)
             detail = f"it is a {found}, not a function" if found else "it is not defined"
-            return CallResult("missing", seconds=seconds, detail=detail)
-        if reply.get("ok") is True:
-            return CallResult("ok", value=reply.get("value"), mutated=mutated, seconds=seconds)
+            return CallResult("missing", detail=detail)
+        if reply.get("ok") is True and "value" in reply:
+            return CallResult("ok", value=reply["value"], mutated=mutated)
         exc = reply.get("exc") if isinstance(reply.get("exc"), dict) else {}
-        return CallResult("raised", exc=exc, mutated=mutated, seconds=seconds)
+        mro = exc.get("mro") if isinstance(exc.get("mro"), list) else []
+        exc = {"type": _clean_text(exc.get("type"), 100), "msg": _clean_text(exc.get("msg")),
+               "mro": [_clean_text(m, 100) for m in mro[:20]]}
+        return CallResult("raised", exc=exc, mutated=mutated)

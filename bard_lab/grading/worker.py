@@ -1,26 +1,26 @@
 """The sandboxed worker: the only process that ever runs a student's code.
 
-The grading process starts this file's source with ``python -I -c SOURCE RFD WFD CONFIG``
-(see :mod:`bard_lab.grading.sandbox`), so the worker needs nothing from the grader's files and
-uses only the standard library. It then:
+The grader starts this file's source, on an interpreter that has numpy and **no bard_lab**,
+as ``python -I -c SOURCE RFD WFD`` inside the sandbox (:mod:`bard_lab.grading.jail`). It uses
+the standard library only, and nothing of the kit's files. It:
 
-1. locks itself down: no network (a new network namespace, when root), resource limits (CPU
-   time, address space, file size, open files, processes, no core files), the empty working
-   folder, and (when started as root) an unprivileged uid/gid with no supplementary groups;
-2. guards the kit's reference solutions (an import hook replaces them, and anything bound to
-   them, with wrappers): while an exercise's calls run, its own reference solutions raise, so
-   a submission that calls them scores 0; another exercise's stay usable as building blocks;
-3. receives the submission's source over the private channel (pipe ``RFD``), runs it, and
-   then answers call requests one at a time on pipe ``WFD``.
+1. reads its orders on pipe ``RFD``: the student's source, the limits, and the stand-in
+   ``bard_lab`` modules of the exercise being graded (plain source text: the helpers that
+   exercise's text allows, such as ``bard_lab.topomap.ring_distance``, and
+   ``bard_lab.assign.NotDoneYet``);
+2. locks itself down before any student code runs: resource limits, ``no_new_privs`` and a
+   seccomp filter that refuses new processes, program execution, sockets, namespaces, SysV
+   and POSIX IPC, ptrace and a few other kernel interfaces (:func:`install_seccomp`);
+3. runs the source, then answers call requests one at a time on pipe ``WFD``.
 
-Requests arrive pickled (the grader is trusted); replies go back as plain JSON (the grader
-never unpickles anything from here). A reply says what the function returned (as a typed
-description), or what it raised, and which arguments it changed. The expected answers are
-never sent here: the grading process alone decides pass or fail.
+Replies are plain JSON describing returned values by type (:func:`describe`), at most
+:data:`MAX_REPLY` bytes; the grader decodes them with bounds of its own
+(:mod:`bard_lab.grading.wire`) and makes every verdict itself. Nothing in this process can
+change a verdict, because no verdict is made here. Its stdout and stderr go nowhere.
 
-Example (what the grading process does; not run by students)::
+Example (what the grader does; not run by students)::
 
-    python -I -c "$(cat worker.py)" 5 6 '{"uid": 65100, "gid": 65534, "as_mb": 1024}'
+    python -I -c "$(cat worker.py)" 5 6
 """
 
 from __future__ import annotations  # the hints are never evaluated: any worker Python works
@@ -29,208 +29,216 @@ import ctypes
 import json
 import os
 import pickle
+import platform
 import resource
-import signal
 import struct
 import sys
 import traceback
-from collections.abc import Callable
 from typing import Any
 
 MAX_ITEMS = 20000  # elements described in one reply at most
+MAX_DEPTH = 24  # nesting described at most
 MAX_TEXT = 2000  # characters kept of a string or a message
-REFERENCES = {
-    "bard_lab.planner": ("plan_next", "plan_route", "plan_optimal"),
-    "bard_lab.topomap": ("ring_distance", "Topomap.distance"),
-    "bard_lab.detect": ("detect_openings", "OpeningDetector"),
+MAX_REPLY = 240 * 1024  # bytes of one reply at most (the grader refuses more than 256 KB)
+NOT_IN_GRADER = (
+    "{name} is not available while grading: the grader runs your own code, so submit your own "
+    "version of it (only {allowed} can be imported from bard_lab here)")
+
+
+# ---- seccomp: what the kernel refuses this process from the start -------------------------
+# System call numbers by architecture (linux/arch/*/include/uapi, unistd tables).
+_SYSCALLS = {
+    "x86_64": {
+        "audit_arch": 0xC000003E, "x32_bit": 0x40000000,
+        "clone": 56, "clone3": 435,
+        "deny": {
+            "fork": 57, "vfork": 58, "execve": 59, "execveat": 322, "socket": 41,
+            "ptrace": 101, "unshare": 272, "setns": 308, "mount": 165, "umount2": 166,
+            "pivot_root": 155, "chroot": 161, "shmget": 29, "semget": 64, "msgget": 68,
+            "mq_open": 240, "bpf": 321, "perf_event_open": 298, "userfaultfd": 323,
+            "keyctl": 250, "add_key": 248, "request_key": 249, "io_uring_setup": 425,
+            "process_vm_readv": 310, "process_vm_writev": 311, "kexec_load": 246,
+            "init_module": 175, "finit_module": 313, "open_by_handle_at": 304,
+            "personality": 135, "acct": 163, "swapon": 167, "reboot": 169,
+        },
+    },
+    "aarch64": {
+        "audit_arch": 0xC00000B7, "x32_bit": 0,
+        "clone": 220, "clone3": 435,
+        "deny": {
+            "execve": 221, "execveat": 281, "socket": 198, "ptrace": 117, "unshare": 97,
+            "setns": 268, "mount": 40, "umount2": 39, "pivot_root": 41, "chroot": 51,
+            "shmget": 194, "semget": 190, "msgget": 186, "mq_open": 180, "bpf": 280,
+            "perf_event_open": 241, "userfaultfd": 282, "keyctl": 219, "add_key": 217,
+            "request_key": 218, "io_uring_setup": 425, "process_vm_readv": 270,
+            "process_vm_writev": 271, "kexec_load": 104, "init_module": 105,
+            "finit_module": 273, "open_by_handle_at": 265, "personality": 92, "acct": 89,
+            "swapon": 224, "reboot": 142,
+        },
+    },
 }
-CLONE_NEWNET = 0x40000000
-CLONE_NEWNS = 0x00020000
-CLONE_NEWPID = 0x20000000
-MS_NOSUID, MS_NODEV, MS_NOEXEC, MS_REC, MS_PRIVATE = 2, 4, 8, 16384, 1 << 18
+CLONE_THREAD = 0x00010000
+CLONE_NAMESPACES = 0x7E020080  # NEWNS|NEWCGROUP|NEWUTS|NEWIPC|NEWUSER|NEWPID|NEWNET|NEWTIME
+EPERM, ENOSYS = 1, 38
+RET_ALLOW, RET_KILL = 0x7FFF0000, 0x80000000
 
 
-class ReferenceSolutionBlocked(RuntimeError):
-    """Raised by the kit's reference solutions while a submission is being graded."""
+def _ret_errno(errno: int) -> int:
+    return 0x00050000 | errno
 
 
-# Which reference solutions are switched off while an exercise's calls run. A reference of
-# another exercise stays usable as a building block (notebook 5's plan_next may use the kit's
-# ring_distance); while the submission loads, or for any other call, all are off.
-PLANNER = frozenset({"bard_lab.planner.plan_next", "bard_lab.planner.plan_route",
-                     "bard_lab.planner.plan_optimal"})
-BLOCKS = {
-    "ring_distance": frozenset({"bard_lab.topomap.ring_distance",
-                                "bard_lab.topomap.Topomap.distance"}),
-    "plan_next": PLANNER,
-    "plan_route": PLANNER,
-    "detect_openings": frozenset({"bard_lab.detect.detect_openings",
-                                  "bard_lab.detect.OpeningDetector"}),
-}
-ALL_BLOCKED = frozenset().union(*BLOCKS.values())
-_BLOCKED_NOW = [ALL_BLOCKED]
+def seccomp_program(arch: str) -> list[tuple[int, int, int, int]]:
+    """The BPF filter for ``arch`` as (code, jt, jf, k) instructions.
 
+    Allowed: everything but the denied calls; ``clone`` only for threads (no new process, no
+    namespace); ``clone3`` answers ENOSYS (the C library then uses ``clone``). A call of
+    another architecture kills the process.
 
-def _guarded(original: Any, qualname: str) -> Any:
-    """``original`` that raises ReferenceSolutionBlocked while ``qualname`` is switched off."""
-    def check() -> None:
-        if qualname in _BLOCKED_NOW[0]:
-            raise ReferenceSolutionBlocked(
-                f"{qualname} is one of the kit's reference solutions: it is switched off "
-                "while grading this exercise. Write your own.")
-
-    if isinstance(original, type):
-        class Guarded(original):
-            def __init__(self, *args: Any, **kwargs: Any) -> None:
-                check()
-                super().__init__(*args, **kwargs)
-
-        for attr in ("__name__", "__qualname__", "__module__", "__doc__"):
-            setattr(Guarded, attr, getattr(original, attr, None))
-        return Guarded
-
-    def guarded(*args: Any, **kwargs: Any) -> Any:
-        check()
-        return original(*args, **kwargs)
-
-    guarded.__name__ = getattr(original, "__name__", qualname)
-    guarded.__qualname__ = getattr(original, "__qualname__", qualname)
-    guarded.__doc__ = getattr(original, "__doc__", None)
-    return guarded
-
-
-_ORIGINALS: dict[int, Any] = {}  # id(original object) -> guarded replacement
-# what lock_down achieved
-ISOLATION: dict[str, Any] = {"network": False, "pid_namespace": False, "uid": None}
-
-
-def _block_module(module: Any, names: tuple[str, ...]) -> None:
-    for name in names:
-        owner, _, attr = name.rpartition(".")
-        target = getattr(module, owner) if owner else module
-        value = getattr(target, attr, None)
-        if value is not None:
-            _replace(target, attr, value, f"{module.__name__}.{name}")
-
-
-def _replace(target: Any, attr: str, value: Any, qualname: str) -> None:
-    repl = _ORIGINALS.get(id(value))
-    if repl is None:
-        repl = _guarded(value, qualname)
-        _ORIGINALS[id(value)] = repl
-        _ORIGINALS[id(repl)] = repl
-    setattr(target, attr, repl)
-
-
-def _rebind_everywhere() -> None:
-    """Replace references to an original reference object held by any loaded kit module."""
-    for name, module in list(sys.modules.items()):
-        if not (name == "bard_lab" or name.startswith("bard_lab.")) or module is None:
-            continue
-        for attr, value in list(vars(module).items()):
-            repl = _ORIGINALS.get(id(value))
-            if repl is not None and repl is not value:
-                setattr(module, attr, repl)
-
-
-def install_reference_blocker() -> None:
-    """Make every later import of a reference module come back with its solutions blocked."""
-    import importlib.abc
-    import importlib.machinery
-
-    class Blocker(importlib.abc.MetaPathFinder):
-        def find_spec(self, name: str, path: Any, target: Any = None) -> Any:
-            if not (name == "bard_lab" or name.startswith("bard_lab.")):
-                return None
-            spec = importlib.machinery.PathFinder.find_spec(name, path)
-            if spec is None or spec.loader is None or not hasattr(spec.loader, "exec_module"):
-                return spec
-            original = spec.loader.exec_module
-
-            def exec_module(module: Any, _original: Callable[[Any], None] = original,
-                            _name: str = name) -> None:
-                _original(module)
-                if _name in REFERENCES:
-                    _block_module(module, REFERENCES[_name])
-                _rebind_everywhere()
-
-            spec.loader.exec_module = exec_module
-            return spec
-
-    sys.meta_path.insert(0, Blocker())
-
-
-# ---- sandboxing --------------------------------------------------------------------------
-def _relay(child: int) -> None:
-    """The outer half after the PID-namespace fork: wait, then end exactly as the child did."""
-    os.closerange(3, 65536)  # the channel is the child's alone (its EOF must reach the grader)
-    while True:
-        try:
-            _, status = os.waitpid(child, 0)
-            break
-        except InterruptedError:
-            continue
-    if os.WIFSIGNALED(status):
-        sig = os.WTERMSIG(status)
-        signal.signal(sig, signal.SIG_DFL)
-        os.kill(os.getpid(), sig)
-    os._exit(os.WEXITSTATUS(status) if os.WIFEXITED(status) else 1)
-
-
-def isolate(config: dict[str, Any]) -> None:
-    """As root: no network, and its own PID namespace with its own /proc (best effort).
-
-    In the new PID namespace the worker is process 1: it sees no other process (not the
-    grader's command line either), and when it ends the kernel ends everything it started.
-    Containers may refuse namespaces; grading then goes on without them.
+    Example:
+        >>> prog = seccomp_program("x86_64")
+        >>> prog[0], len(prog) < 256
+        ((32, 0, 0, 4), True)
     """
+    table = _SYSCALLS[arch]
+    ld_w, jeq, jge, jset, ret = 0x20, 0x15, 0x35, 0x45, 0x06
+    # (code, k, jump-if-true label, jump-if-false label) or a label string
+    src: list[Any] = [(ld_w, 4, None, None), (jeq, table["audit_arch"], "nr", None),
+                      (ret, RET_KILL, None, None), "nr", (ld_w, 0, None, None)]
+    if table["x32_bit"]:
+        src.append((jge, table["x32_bit"], "eperm", None))
+    src += [(jeq, nr, "eperm", None) for nr in sorted(table["deny"].values())]
+    src += [(jeq, table["clone"], "clone", None), (jeq, table["clone3"], "enosys", None),
+            (ret, RET_ALLOW, None, None),
+            "eperm", (ret, _ret_errno(EPERM), None, None),
+            "enosys", (ret, _ret_errno(ENOSYS), None, None),
+            "clone", (ld_w, 16, None, None),  # args[0] (the flags), low 32 bits
+            (jset, CLONE_NAMESPACES, "eperm2", None), (jset, CLONE_THREAD, "allow2", None),
+            "eperm2", (ret, _ret_errno(EPERM), None, None),
+            "allow2", (ret, RET_ALLOW, None, None)]
+    labels: dict[str, int] = {}
+    pc = 0
+    for item in src:
+        if isinstance(item, str):
+            labels[item] = pc
+        else:
+            pc += 1
+    prog, pc = [], 0
+    for item in src:
+        if isinstance(item, str):
+            continue
+        code, k, jt, jf = item
+        prog.append((code, labels[jt] - pc - 1 if jt else 0, labels[jf] - pc - 1 if jf else 0,
+                     k))
+        pc += 1
+    return prog
+
+
+def install_seccomp() -> str:
+    """Install :func:`seccomp_program` on this process; return "" or why it could not."""
+    arch = platform.machine()
+    if arch not in _SYSCALLS or sys.byteorder != "little":
+        return f"no seccomp filter for the {arch} architecture"
     try:
         libc = ctypes.CDLL(None, use_errno=True)
-    except OSError:
-        return
-    if config.get("no_network", True):
-        ISOLATION["network"] = libc.unshare(CLONE_NEWNET) == 0
-    if not config.get("pid_namespace", True) or libc.unshare(CLONE_NEWPID | CLONE_NEWNS):
-        return
-    child = os.fork()
-    if child:
-        _relay(child)
-    libc.mount(b"none", b"/", None, MS_REC | MS_PRIVATE, None)
-    own_proc = libc.mount(b"proc", b"/proc", b"proc", MS_NOSUID | MS_NODEV | MS_NOEXEC, None)
-    ISOLATION["pid_namespace"] = own_proc == 0
+    except OSError as exc:
+        return f"no C library: {exc}"
+
+    class SockFilter(ctypes.Structure):
+        _fields_ = [("code", ctypes.c_ushort), ("jt", ctypes.c_ubyte),
+                    ("jf", ctypes.c_ubyte), ("k", ctypes.c_uint)]
+
+    class SockFprog(ctypes.Structure):
+        _fields_ = [("len", ctypes.c_ushort), ("filter", ctypes.POINTER(SockFilter))]
+
+    prog = seccomp_program(arch)
+    filters = (SockFilter * len(prog))(*[SockFilter(*ins) for ins in prog])
+    fprog = SockFprog(len(prog), filters)
+    pr_set_no_new_privs, pr_set_seccomp, seccomp_mode_filter = 38, 22, 2
+    libc.prctl.argtypes = [ctypes.c_int, ctypes.c_ulong, ctypes.c_void_p, ctypes.c_ulong,
+                           ctypes.c_ulong]
+    if libc.prctl(pr_set_no_new_privs, 1, None, 0, 0) != 0:
+        return f"no_new_privs refused (errno {ctypes.get_errno()})"
+    if libc.prctl(pr_set_seccomp, seccomp_mode_filter, ctypes.addressof(fprog), 0, 0) != 0:
+        return f"seccomp refused (errno {ctypes.get_errno()})"
+    return ""
 
 
-def lock_down(config: dict[str, Any]) -> None:
-    """Apply the limits and drop privileges; raise if the drop did not happen."""
-    root = os.geteuid() == 0
-    if root:
-        isolate(config)
+def set_limits(limits: dict[str, int]) -> None:
+    """Resource limits for this process (and so for everything the student's code does)."""
     mb = 1024 * 1024
-    limits = [
+    table = [
         (resource.RLIMIT_CORE, 0),
-        (resource.RLIMIT_CPU, int(config.get("cpu_s", 60))),
-        (resource.RLIMIT_AS, int(config.get("as_mb", 1024)) * mb),
-        (resource.RLIMIT_FSIZE, int(config.get("fsize_mb", 1)) * mb),
-        (resource.RLIMIT_NOFILE, int(config.get("nofile", 64))),
+        (resource.RLIMIT_CPU, int(limits["cpu_s"])),
+        (resource.RLIMIT_AS, int(limits["as_mb"]) * mb),
+        (resource.RLIMIT_FSIZE, int(limits["fsize_mb"]) * mb),
+        (resource.RLIMIT_NOFILE, int(limits["nofile"])),
+        (resource.RLIMIT_NPROC, int(limits["nproc"])),
     ]
-    if config.get("nproc"):
-        limits.append((resource.RLIMIT_NPROC, int(config["nproc"])))
-    for which, value in limits:
-        soft, hard = resource.getrlimit(which)
-        if hard != resource.RLIM_INFINITY and not root:
+    for which, value in table:
+        _soft, hard = resource.getrlimit(which)
+        if hard != resource.RLIM_INFINITY:
             value = min(value, hard)
         hard_value = value + 1 if which == resource.RLIMIT_CPU else value
+        if hard != resource.RLIM_INFINITY:
+            hard_value = min(hard_value, hard)
         resource.setrlimit(which, (value, hard_value))
-    os.chdir(config["cwd"])
-    if root:
-        uid, gid = int(config["uid"]), int(config["gid"])
-        os.setgroups([])
-        os.setgid(gid)
-        os.setuid(uid)
-        if os.getuid() == 0 or os.geteuid() == 0:
-            raise SystemExit("worker still root after setuid")
-    ISOLATION["uid"] = os.getuid()
-    os.umask(0o077)
+
+
+# ---- the stand-in bard_lab ----------------------------------------------------------------
+def install_standin(modules: dict[str, str]) -> None:
+    """Make ``bard_lab`` importable as exactly ``modules`` ({dotted name: source}).
+
+    Any other ``bard_lab`` module, or any other name in these modules, raises ImportError
+    with a message that says why.
+    """
+    import importlib.abc
+    import importlib.machinery
+    import types
+
+    allowed = sorted(
+        f"{mod}.{name}" for mod, src in modules.items()
+        for name in _public_names(src)) or ["nothing"]
+    allowed_text = ", ".join(allowed)
+
+    def missing(name: str) -> ImportError:
+        return ImportError(NOT_IN_GRADER.format(name=name, allowed=allowed_text), name=name)
+
+    class Loader(importlib.abc.Loader):
+        def create_module(self, spec: Any) -> Any:
+            return None
+
+        def exec_module(self, module: Any) -> None:
+            name = module.__name__
+            exec(compile(modules.get(name, ""), f"<grader's {name}>", "exec"), vars(module))
+
+            def __getattr__(attr: str, _name: str = name) -> Any:
+                if attr.startswith("__"):
+                    raise AttributeError(attr)
+                raise missing(f"{_name}.{attr}")
+
+            module.__getattr__ = __getattr__
+
+    class Finder(importlib.abc.MetaPathFinder):
+        def find_spec(self, name: str, path: Any, target: Any = None) -> Any:
+            if name != "bard_lab" and not name.startswith("bard_lab."):
+                return None
+            package = name == "bard_lab" or any(m.startswith(name + ".") for m in modules)
+            if name not in modules and not package:
+                raise missing(name)
+            return importlib.machinery.ModuleSpec(name, Loader(), is_package=package)
+
+    sys.meta_path.insert(0, Finder())
+    del types
+
+
+def _public_names(source: str) -> list[str]:
+    import ast
+
+    out = []
+    for node in ast.parse(source).body:
+        if isinstance(node, (ast.FunctionDef, ast.ClassDef)) and not node.name.startswith("_"):
+            out.append(node.name)
+    return out
 
 
 # ---- the channel --------------------------------------------------------------------------
@@ -264,7 +272,7 @@ def write_frame(fd: int, payload: bytes) -> None:
 
 
 # ---- describing values (worker -> grader, as JSON) ----------------------------------------
-def describe(value: Any, budget: list[int] | None = None) -> dict[str, Any]:
+def describe(value: Any, budget: list[int] | None = None, depth: int = 0) -> dict[str, Any]:
     """A JSON-able, typed description of ``value`` (bounded in size and depth).
 
     Example:
@@ -274,7 +282,7 @@ def describe(value: Any, budget: list[int] | None = None) -> dict[str, Any]:
     if budget is None:
         budget = [MAX_ITEMS]
     budget[0] -= 1
-    if budget[0] < 0:
+    if budget[0] < 0 or depth > MAX_DEPTH:
         return {"t": "toolarge"}
     kind = type(value)
     module = getattr(kind, "__module__", "")
@@ -284,63 +292,58 @@ def describe(value: Any, budget: list[int] | None = None) -> dict[str, Any]:
         return {"t": "bool", "v": value}
     if kind is int:
         if abs(value) > 10**18:
-            return {"t": "int", "v": str(value), "big": True}
+            return {"t": "int", "v": str(value)[:40], "big": True}
         return {"t": "int", "v": value}
     if kind is float:
         return {"t": "float", "v": repr(value)}
     if kind is str:
         return {"t": "str", "v": value[:MAX_TEXT], "cut": len(value) > MAX_TEXT}
     if module == "numpy":
-        return _describe_numpy(value, budget)
+        return _describe_numpy(value, budget, depth)
     if kind in (list, tuple):
-        return {"t": kind.__name__, "v": [describe(x, budget) for x in value[:MAX_ITEMS]]}
+        items = value[:MAX_ITEMS]
+        return {"t": kind.__name__, "v": [describe(x, budget, depth + 1) for x in items]}
     if isinstance(value, dict):
         items = list(value.items())[:MAX_ITEMS]
-        return {
-            "t": "dict",
-            "type": kind.__name__,
-            "v": [[describe(k, budget), describe(v, budget)] for k, v in items],
-        }
+        return {"t": "dict", "type": kind.__name__[:100],
+                "v": [[describe(k, budget, depth + 1), describe(v, budget, depth + 1)]
+                      for k, v in items]}
     if isinstance(value, bool):
-        return {"t": "bool", "v": bool(value), "type": kind.__name__}
+        return {"t": "bool", "v": bool(value), "type": kind.__name__[:100]}
     if isinstance(value, int):
-        return {"t": "int", "v": int(value), "type": kind.__name__}
+        return {"t": "int", "v": int.__int__(value) if abs(int(value)) <= 10**18 else 0,
+                "type": kind.__name__[:100]}
     if isinstance(value, str):
-        text = str.__str__(value)
-        return {"t": "str", "v": text[:MAX_TEXT], "type": kind.__name__}
+        return {"t": "str", "v": str.__str__(value)[:MAX_TEXT], "type": kind.__name__[:100]}
     if isinstance(value, (list, tuple)):
         t = "list" if isinstance(value, list) else "tuple"
         items = list(value)[:MAX_ITEMS]
-        return {"t": t, "type": kind.__name__, "v": [describe(x, budget) for x in items]}
-    try:
-        text = object.__repr__(value)
-    except Exception:
-        text = "?"
-    return {"t": "other", "type": f"{module}.{kind.__qualname__}", "repr": text[:200]}
+        return {"t": t, "type": kind.__name__[:100],
+                "v": [describe(x, budget, depth + 1) for x in items]}
+    return {"t": "other", "type": f"{module}.{kind.__qualname__}"[:200]}
 
 
-def _describe_numpy(value: Any, budget: list[int]) -> dict[str, Any]:
-    kind = type(value)
-    name = kind.__name__
+def _describe_numpy(value: Any, budget: list[int], depth: int) -> dict[str, Any]:
+    name = type(value).__name__
     if name == "ndarray":
-        dtype = str(value.dtype)
+        dtype = str(value.dtype)[:40]
+        shape = [int(x) for x in value.shape][:8]
         if value.ndim != 1 or value.size > MAX_ITEMS:
-            return {"t": "ndarray", "dtype": dtype, "shape": list(value.shape), "v": None}
-        return {
-            "t": "ndarray",
-            "dtype": dtype,
-            "shape": list(value.shape),
-            "v": [describe(x, budget) for x in value.tolist()],
-        }
+            return {"t": "ndarray", "dtype": dtype, "shape": shape, "v": None}
+        return {"t": "ndarray", "dtype": dtype, "shape": shape,
+                "v": [describe(x, budget, depth + 1) for x in value.tolist()]}
     if name in ("bool", "bool_"):
         return {"t": "bool", "v": bool(value), "type": f"numpy.{name}"}
     if "int" in name:
-        return {"t": "int", "v": int(value), "type": f"numpy.{name}"}
+        number = int(value)
+        if abs(number) > 10**18:
+            return {"t": "int", "v": str(number)[:40], "big": True, "type": f"numpy.{name}"}
+        return {"t": "int", "v": number, "type": f"numpy.{name}"}
     if "float" in name:
         return {"t": "float", "v": repr(float(value)), "type": f"numpy.{name}"}
     if name == "str_":
         return {"t": "str", "v": str(value)[:MAX_TEXT], "type": "numpy.str_"}
-    return {"t": "other", "type": f"numpy.{name}", "repr": repr(value)[:200]}
+    return {"t": "other", "type": f"numpy.{name}"[:200]}
 
 
 def same(a: Any, b: Any) -> bool:
@@ -368,48 +371,64 @@ def same(a: Any, b: Any) -> bool:
         return False
 
 
-def _exception_info(exc: BaseException) -> dict[str, Any]:
-    names = [c.__name__ for c in type(exc).__mro__]
+def _text(obj: Any) -> str:
     try:
-        text = str(exc)
-    except Exception:
-        text = "(message could not be shown)"
-    return {"type": type(exc).__name__, "mro": names, "msg": text[:MAX_TEXT]}
+        return str.__str__(str(obj))[:MAX_TEXT]
+    except BaseException:
+        return "(message could not be shown)"
+
+
+def _exception_info(exc: BaseException) -> dict[str, Any]:
+    names = [str.__str__(c.__name__)[:100] for c in type(exc).__mro__][:20]
+    return {"type": names[0], "mro": names, "msg": _text(exc)}
+
+
+def _encode(reply: dict[str, Any]) -> bytes:
+    try:
+        payload = json.dumps(reply).encode()
+    except BaseException:
+        payload = b""
+    if not payload or len(payload) > MAX_REPLY:
+        reply = {k: v for k, v in reply.items() if k in ("id", "ok", "mutated")}
+        reply.update(ok=True, value={"t": "toolarge"})
+        payload = json.dumps(reply).encode()
+    return payload
 
 
 # ---- main loop ----------------------------------------------------------------------------
-def serve(rfd: int, wfd: int) -> None:
-    """Load the submission sent on ``rfd``, then answer call requests until the pipe closes."""
-    namespace: dict[str, Any] = {"__name__": "submission", "__builtins__": __builtins__}
-    frame = read_frame(rfd)
-    if frame is None:
-        return
-    source, filename = pickle.loads(frame)
+def serve(rfd: int, wfd: int, orders: dict[str, Any]) -> None:
+    """Run the submission, then answer call requests until the pipe closes."""
+    notes: list[str] = []
+
+    def grader_note(code: str, exc: BaseException) -> None:
+        if len(notes) < 20:
+            notes.append(f"{str(code)[:120]}: {_text(exc)[:300]}")
+
+    namespace: dict[str, Any] = {"__name__": "submission", "__builtins__": __builtins__,
+                                 "__grader_note__": grader_note}
     try:
-        code = compile(source, filename, "exec")
+        code = compile(orders["source"], orders["filename"], "exec")
         exec(code, namespace)
-        reply: dict[str, Any] = {"loaded": True, "isolation": ISOLATION}
+        reply: dict[str, Any] = {"loaded": True}
     except BaseException as exc:  # a submission may raise anything, SystemExit included
         lines = traceback.format_exception(type(exc), exc, exc.__traceback__)
-        # keep the frames of the submission only, not the worker's own (<string>)
         text = "".join(x for x in lines if 'File "<string>"' not in x)
         reply = {"loaded": False, "error": _exception_info(exc), "trace": text[-MAX_TEXT:]}
-    write_frame(wfd, json.dumps(reply).encode())
+    reply["notes"] = list(notes)
+    write_frame(wfd, _encode(reply))
     if not reply["loaded"]:
         return
     while True:
         frame = read_frame(rfd)
         if frame is None:
             return
-        call_id, fn_name, param_names = pickle.loads(frame)[:3]
-        args = pickle.loads(frame)[3]
+        call_id, fn_name, param_names, args = pickle.loads(frame)
         snapshot = pickle.loads(frame)[3]
         reply = {"id": call_id}
         fn = namespace.get(fn_name)
-        _BLOCKED_NOW[0] = BLOCKS.get(fn_name, ALL_BLOCKED)
         if not callable(fn):
             reply["missing"] = True
-            reply["found"] = None if fn is None else type(fn).__name__
+            reply["found"] = None if fn is None else type(fn).__name__[:100]
         else:
             try:
                 value = fn(*args)
@@ -421,30 +440,30 @@ def serve(rfd: int, wfd: int) -> None:
             try:
                 reply["mutated"] = [
                     name for name, a, b in zip(param_names, args, snapshot, strict=True)
-                    if not same(a, b)
-                ]
+                    if not same(a, b)]
             except BaseException:
                 reply["mutated"] = list(param_names)
-        _BLOCKED_NOW[0] = ALL_BLOCKED
-        try:
-            payload = json.dumps(reply).encode()
-        except BaseException:
-            payload = json.dumps({"id": call_id, "ok": True, "value": {"t": "toolarge"}}).encode()
-        write_frame(wfd, payload)
+        write_frame(wfd, _encode(reply))
 
 
 def main(argv: list[str]) -> None:
-    """``argv``: [program, read fd, write fd, JSON config]; lock down, then serve."""
+    """``argv``: [program, read fd, write fd]; read the orders, lock down, then serve."""
     rfd, wfd = int(argv[1]), int(argv[2])
-    config = json.loads(argv[3])
-    lock_down(config)
+    frame = read_frame(rfd)
+    if frame is None:
+        return
+    orders = pickle.loads(frame)
+    os.umask(0o077)
+    set_limits(orders["limits"])
+    problem = install_seccomp() if orders.get("seccomp", True) else ""
+    if problem and orders.get("require_seccomp", False):
+        write_frame(wfd, json.dumps({"loaded": False, "jail": problem}).encode())
+        return
     sys.argv = ["submission"]
-    sys.path[:] = [p for p in sys.path if p]  # never the working folder
-    install_reference_blocker()
+    sys.path[:] = [p for p in sys.path if p and p != os.getcwd()]  # never the working folder
+    install_standin(orders.get("standin", {}))
     sys.stdin = open(os.devnull)  # noqa: SIM115
-    for stream in (sys.stdout, sys.stderr):  # a killed worker still shows what it printed
-        stream.reconfigure(line_buffering=True, write_through=True)
-    serve(rfd, wfd)
+    serve(rfd, wfd, orders)
 
 
 if __name__ == "__main__":
