@@ -26,7 +26,7 @@ _LAZY = {
     "KRobot": "bard_lab.serial_robot",
     "list_ports": "bard_lab.serial_robot",
     "deliver": "bard_lab.mission",
-    "World": "bard_lab.sim.world",
+    "World": "bard_lab.world",
     "SimRobot": "bard_lab.sim.robot",
 }
 

@@ -371,7 +371,7 @@ def deliver(
     if world is None:
         raise ValueError("no map: pass world=... (a World or world name) for a real robot")
     if isinstance(world, str):
-        from .sim.world import World
+        from .world import World
 
         world = World.load(world)
     topomap = Topomap.from_world(world)

@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     import bard_lab
     from bard_lab.mission import MissionError, deliver, plot_run
     from bard_lab.planner import plan_route
-    from bard_lab.sim.world import World
+    from bard_lab.world import World
     from bard_lab.topomap import Topomap
 
     if args.robot != "sim" and args.seed is not None:

@@ -196,7 +196,7 @@ def _connect(args: argparse.Namespace) -> Any:
     if args.pose is not None:
         options["pose"] = tuple(args.pose)
     else:
-        from bard_lab.sim.world import World
+        from bard_lab.world import World
 
         world = World.load(args.world)
         if not world.offices:

@@ -9,6 +9,6 @@ Example:
 """
 
 from .robot import SimRobot
-from .world import Door, Place, Truth, World, WorldError
+from ..world import Door, Place, Truth, World, WorldError
 
 __all__ = ["Door", "Place", "SimRobot", "Truth", "World", "WorldError"]

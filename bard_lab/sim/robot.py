@@ -31,7 +31,7 @@ from .. import khepera
 from ..robot import Robot
 from .ir import IRModel
 from .physics import Body
-from .world import Truth, World
+from ..world import Truth, World
 
 
 def _check_pose(pose: object) -> tuple[float, float, float]:
