@@ -20,6 +20,7 @@ COMMANDS = {
     "assign": "bard_lab.commands.assign",
     "grade": "bard_lab.commands.grade",
     "bundle": "bard_lab.commands.bundle",
+    "world": "bard_lab.commands.world",
 }
 
 

@@ -194,6 +194,16 @@ class World:
         """
         if isinstance(name_or_path, World):
             return name_or_path
+        path, data = cls.read(name_or_path)
+        return cls.from_dict(data, source=path.name)
+
+    @classmethod
+    def read(cls, name_or_path: str | Path) -> tuple[Path, Any]:
+        """The file a world name or path stands for, and its parsed JSON (not yet checked).
+
+        Raises WorldError for an unknown name (listing the shipped worlds), a missing file or
+        invalid JSON. Example: ``World.read("bard")[0].name == "bard.json"``.
+        """
         if not isinstance(name_or_path, (str, Path)):
             raise TypeError(f"world must be a name, a path or a World, got {name_or_path!r}")
         text = str(name_or_path)
@@ -208,10 +218,9 @@ class World:
         if not path.exists():
             raise WorldError(f"world file {str(path)!r} does not exist")
         try:
-            data = json.loads(path.read_text(encoding="utf-8"))
+            return path, json.loads(path.read_text(encoding="utf-8"))
         except json.JSONDecodeError as exc:
             raise WorldError(f"{path.name}: not valid JSON: {exc}") from exc
-        return cls.from_dict(data, source=path.name)
 
     @staticmethod
     def shipped() -> list[str]:
@@ -220,7 +229,16 @@ class World:
 
     @classmethod
     def from_dict(cls, data: Any, source: str = "world") -> World:
-        """Build a World from the parsed contents of a world file (see docs/simulator.md)."""
+        """Build a World from the parsed contents of a world file (see docs/worlds.md)."""
+        return cls(**cls.fields_from_dict(data, source))
+
+    @classmethod
+    def fields_from_dict(cls, data: Any, source: str = "world") -> dict[str, Any]:
+        """The keyword arguments of ``World(...)`` from a parsed world file: each field's type
+        and shape checked (WorldError naming the field), the geometry rules not yet run.
+
+        Example: ``World.fields_from_dict(World.read("bard")[1])["name"] == "bard"``.
+        """
         if not isinstance(data, dict):
             raise WorldError(
                 f"{source}: a world file holds a JSON object, got {type(data).__name__}"
@@ -242,7 +260,7 @@ class World:
         description = data.get("description", "")
         if not isinstance(description, str):
             raise WorldError(f"{source}: description must be a string")
-        return cls(
+        return dict(
             walls=data["walls"],
             places=places,
             name=data["name"],

@@ -565,12 +565,17 @@ def summary(world: World, layout: Layout) -> str:
     Example:
         >>> from bard_lab.world import World
         >>> w = World.load("lshape")
-        >>> summary(w, find_problems(w)[1])
-        '10 places: 4 offices, 6 corners (1 inside); doors 85 mm; nearest door to a corner 100 mm (rule: 100); corridor 130 mm'
+        >>> for part in summary(w, find_problems(w)[1]).split("; "):
+        ...     print(part)
+        10 places: 4 offices, 6 corners (1 inside)
+        doors 85 mm
+        nearest door to a corner 100 mm (rule: 100)
+        corridor 130 mm
     """
     offices = [p for p in world.places if p.kind == "office"]
     if not world.places:
-        return f"{len(world.walls)} walls, no places (no block: only the walls are checked)"
+        walls = f"{len(world.walls)} wall{'s' if len(world.walls) != 1 else ''}"
+        return f"{walls}, no places (no block: only the walls are checked)"
     inside = layout.turn_kinds.count("inside")
     widths = sorted({round(p.door.width_mm, 1) for p in offices if p.door is not None})
     doors = "-".join(f"{w:g}" for w in dict.fromkeys((widths[0], widths[-1]))) if widths \
@@ -582,9 +587,9 @@ def summary(world: World, layout: Layout) -> str:
     if layout.door_clearances_mm:
         nearest = min(layout.door_clearances_mm.values())
         rule = world.min_door_clearance_mm
-        note = "rule" if rule == DOOR_CLEARANCE_MM else f"this world's rule, the kit's is " \
-            f"{DOOR_CLEARANCE_MM:g}"
-        parts.append(f"nearest door to a corner {nearest:.0f} mm ({note}: {rule:g})")
+        note = f"rule: {rule:g}" if rule == DOOR_CLEARANCE_MM else (
+            f"rule: {rule:g}, set by min_door_clearance_mm; the kit's is {DOOR_CLEARANCE_MM:g}")
+        parts.append(f"nearest door to a corner {nearest:.0f} mm ({note})")
     if layout.corridor_mm is not None:
         parts.append(f"corridor {layout.corridor_mm:.0f} mm")
     return "; ".join(parts)

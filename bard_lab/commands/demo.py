@@ -48,8 +48,8 @@ def run(args: argparse.Namespace) -> int:
     import bard_lab
     from bard_lab.mission import MissionError, deliver, plot_run
     from bard_lab.planner import plan_route
-    from bard_lab.world import World
     from bard_lab.topomap import Topomap
+    from bard_lab.world import World
 
     if args.robot != "sim" and args.seed is not None:
         print("bard-lab demo: --seed is a simulator option; a serial robot has no seed",

@@ -8,7 +8,7 @@ Example:
     >>> robot.close()
 """
 
-from .robot import SimRobot
 from ..world import Door, Place, Truth, World, WorldError
+from .robot import SimRobot
 
 __all__ = ["Door", "Place", "SimRobot", "Truth", "World", "WorldError"]

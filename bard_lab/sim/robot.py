@@ -29,9 +29,9 @@ import numpy as np
 
 from .. import khepera
 from ..robot import Robot
+from ..world import Truth, World
 from .ir import IRModel
 from .physics import Body
-from ..world import Truth, World
 
 
 def _check_pose(pose: object) -> tuple[float, float, float]:
