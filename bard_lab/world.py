@@ -311,36 +311,23 @@ class World:
         raise WorldError(f"{field}.kind must be 'office' or 'corner', got {kind!r}")
 
     # ---- checks and derived geometry -----------------------------------------------------
-    def _arms(self, p: Point) -> list[Point]:
-        """Unit vectors from ``p`` along every wall that passes through or ends at ``p``."""
+    def _corner_sector(self, place: Place) -> tuple[Point, Point, bool]:
+        """The corridor side of a corner: unit vectors along the two block walls that meet
+        there (toward the neighbouring turns of the block's outline), and whether it is an
+        inside (concave) corner."""
+        turns = self.layout.outline
+        k = min(range(len(turns)), key=lambda j: math.dist(turns[j], place.at))
+        here = turns[k]
         arms = []
-        for a, b in self.walls:
-            if seg_point_dist_mm(p, a, b) > _JOIN_TOL_MM:
-                continue
-            for end in (a, b):
-                d = math.dist(end, p)
-                if d > _JOIN_TOL_MM:
-                    arms.append(((end[0] - p[0]) / d, (end[1] - p[1]) / d))
-        return arms
-
-    def _corner_sector(self, place: Place) -> tuple[Point, Point, bool] | None:
-        """The corridor side of a corner: the two walls bounding it, and whether it is an
-        inside (concave) corner. The corridor sector is the one between two neighbouring walls
-        that no office floor covers."""
-        arms = sorted(self._arms(place.at), key=lambda u: math.atan2(u[1], u[0]))
-        if len(arms) < 2:
-            return None
-        found = []
-        for i, a1 in enumerate(arms):
-            a2 = arms[(i + 1) % len(arms)]
-            span = (math.atan2(a2[1], a2[0]) - math.atan2(a1[1], a1[0])) % (2 * math.pi)
-            if span < 1e-6:
-                continue
-            mid = math.atan2(a1[1], a1[0]) + span / 2
-            probe = (place.at[0] + 8.0 * math.cos(mid), place.at[1] + 8.0 * math.sin(mid))
-            if self.office_at(*probe) is None:
-                found.append((a1, a2, span < math.pi))
-        return found[0] if len(found) == 1 else None
+        for other in (turns[k - 1], turns[(k + 1) % len(turns)]):
+            d = math.dist(here, other)
+            arms.append(((other[0] - here[0]) / d, (other[1] - here[1]) / d))
+        arms.sort(key=lambda u: math.atan2(u[1], u[0]))
+        inside = self.layout.turn_kinds[k] == "inside"
+        span = (math.atan2(arms[1][1], arms[1][0]) - math.atan2(arms[0][1], arms[0][0])) \
+            % (2 * math.pi)
+        a1, a2 = arms if (span < math.pi) == inside else (arms[1], arms[0])
+        return (a1, a2, inside)
 
     def _door_frame(self, place: Place) -> tuple[Point, Point]:
         """(unit vector along the door's wall, unit outward normal toward the corridor)."""
@@ -370,9 +357,7 @@ class World:
         zones = []
         for p in self.places:
             if p.kind == "corner":
-                sector = self._corner_sector(p)
-                assert sector is not None
-                zones.append((p, *sector))
+                zones.append((p, *self._corner_sector(p)))
         return zones
 
     # ---- public queries --------------------------------------------------------------------

@@ -378,11 +378,6 @@ def _check_corners(world: World, problems: list[Problem], layout: Layout, loop: 
     corners = [(i, p) for i, p in enumerate(world.places) if p.kind == "corner"]
     for i, p in corners:
         if any(math.dist(p.at, t) <= JOIN_TOL_MM for t in layout.outline):
-            if world._corner_sector(p) is None:
-                problems.append(Problem(
-                    f"{src}: {_place_field(i, p)} at {fmt_point(p.at)} is not a block corner: "
-                    "it must be where two walls meet, with exactly one side not on an office "
-                    "floor", p.at))
             continue
         nearest = min(layout.outline, key=lambda t: math.dist(t, p.at))
         problems.append(Problem(
@@ -495,25 +490,29 @@ def _check_floors(world: World, problems: list[Problem], layout: Layout,
         if p.floor is None or p.name not in layout.door_gaps:
             continue
         outside = None
-        for a, b in polygon_edges(p.floor):
+        for j, (a, b) in enumerate(polygon_edges(p.floor)):
             steps = max(1, math.ceil(math.dist(a, b) / _FLOOR_STEP_MM))
-            for s in range(steps):
+            for s in range(steps + 1):
                 q = (a[0] + (b[0] - a[0]) * s / steps, a[1] + (b[1] - a[1]) * s / steps)
                 if not point_in_polygon(q, block) and dist_to_polygon_edge_mm(q, block) > \
                         JOIN_TOL_MM:
-                    outside = q
+                    outside = (j, q)
                     break
             if outside is not None:
                 break
         if outside is not None:
+            j, q = outside
+            k = (j + 1) % len(p.floor)
             problems.append(Problem(
-                f"{src}: {_place_field(i, p)} floor reaches {fmt_point(outside)}, outside the "
-                f"block (its outline runs {', '.join(fmt_point(t) for t in block)}): an "
-                "office floor lies inside the block; move that floor point in", outside))
+                f"{src}: {_place_field(i, p)} floor leaves the block: its edge from floor[{j}] "
+                f"to floor[{k}] is outside at {fmt_point(q)} (the block's outline runs "
+                f"{', '.join(fmt_point(t) for t in block)}); an office floor lies inside the "
+                "block: move its points onto or inside the outline", q))
             continue
         gap = layout.door_gaps[p.name]
         pos = _position_mm(loop, _mid(*gap))
-        assert pos is not None
+        if pos is None:                 # a door off the outline: reported by the order rule
+            continue
         a, b = polygon_edges(tuple(loop))[pos[1]]
         u = _unit(a, b)
         inward = (u[1], -u[0])       # walking clockwise, the block is on the right
