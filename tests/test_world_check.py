@@ -95,6 +95,8 @@ def test_usage_errors_exit_2(tmp_path, capsys):
     assert "unknown world 'atlantis'; shipped worlds: bard" in capsys.readouterr().err
     assert main(["world", "check", "bard", "--plot", str(tmp_path / "x.txt")]) == 2
     assert "--plot wants a .png" in capsys.readouterr().err
+    assert main(["world", "check", "bard", "--plot", str(tmp_path / "no" / "x.png")]) == 2
+    assert "does not exist" in capsys.readouterr().err
     for argv in (["world"], ["world", "check"], ["world", "look", "bard"]):
         with pytest.raises(SystemExit) as exc:
             main(argv)

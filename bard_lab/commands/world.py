@@ -55,6 +55,10 @@ def check(file: str, plot: str | None = None) -> int:
         print(f"bard-lab world check: --plot wants a .png (or .pdf, .svg) file name, got {plot!r}",
               file=sys.stderr)
         return 2
+    if plot is not None and not Path(plot).resolve().parent.is_dir():
+        print(f"bard-lab world check: --plot {plot!r}: folder {str(Path(plot).parent)!r} "
+              "does not exist", file=sys.stderr)
+        return 2
     fields = None
     try:
         fields = World.fields_from_dict(data, source=path.name)
