@@ -101,3 +101,28 @@ def test_usage_errors_exit_2(tmp_path, capsys):
         with pytest.raises(SystemExit) as exc:
             main(argv)
         assert exc.value.code == 2
+
+
+def test_the_tutorial_in_docs_worlds_md_is_what_the_command_prints(tmp_path, capsys, monkeypatch):
+    text = (ROOT / "docs" / "worlds.md").read_text()
+    data = json.loads(text.split("```json\n", 1)[1].split("```", 1)[0])
+    monkeypatch.chdir(tmp_path)
+    Path("two_offices.json").write_text(json.dumps(data))
+    assert main(["world", "check", "two_offices.json"]) == 0
+    assert capsys.readouterr().out.splitlines()[0] in text
+    # step 5: door 1 on solid wall, door 2 80 mm wide, corner B left out
+    step = json.loads(json.dumps(data))
+    del step["places"][2]
+    step["places"][0]["door"]["centre"] = [200, 430]
+    step["places"][2]["door"]["width_mm"] = 80
+    Path("step.json").write_text(json.dumps(step))
+    assert main(["world", "check", "step.json"]) == 1
+    first = capsys.readouterr().out.splitlines()
+    step["places"][0]["door"]["centre"] = [322.5, 430]
+    step["places"][2]["door"]["width_mm"] = 85
+    Path("step.json").write_text(json.dumps(step))
+    assert main(["world", "check", "step.json"]) == 1
+    second = capsys.readouterr().out.splitlines()
+    assert len(first) == 3 and len(second) == 2
+    for line in first + second:
+        assert line in text, line
