@@ -51,6 +51,13 @@ POSITION_TARGET_MAX = 2**23 - 2
 ACCEL_UNIT_MM_S2 = 3.125
 #: Default J profile: max speed 20 units, acceleration 64 units per wheel (kMatlab, KiKS).
 DEFAULT_PROFILE = (20, 64, 20, 64)
+#: The on-board motion controller's period: 10 ms. Derived from the units the robot works in
+#: (fact sheet 1.3 and 2.1): a speed unit is one pulse per 10 ms (K-Team text quoted by the
+#: Khepera Simulator manual) and a J acceleration unit is (1/256 pulse / 10 ms) per 10 ms (the
+#: Khepera Simulator's MAX_ACCEL comment; KiKS), so the profile changes speed once every 10 ms.
+#: That the firmware's control loop runs at exactly this period is UNCONFIRMED (the manual's
+#: motor-control section could not be read).
+CONTROL_PERIOD_S = 0.010
 #: Default PID gains: speed (A) 3800, 800, 100; position (F) 3000, 20, 4000 (kMatlab).
 DEFAULT_SPEED_PID = (3800, 800, 100)
 DEFAULT_POSITION_PID = (3000, 20, 4000)

@@ -105,7 +105,8 @@ def test_c_profile_accelerates_as_j_says():
     # 64 J units = 200 mm/s^2 = 25 units/s: 0.25 units per 10 ms step (KiKS's unit)
     assert speeds[0] == (0.25, 0.25 / 16)
     assert speeds[39][0] == pytest.approx(10.0)
-    assert PositionMove((5, 5), (20, 64, 20, 64)).done((5, 4))
+    assert PositionMove((5, 5), (20, 64, 20, 64)).done((5, 5))
+    assert not PositionMove((5, 5), (20, 64, 20, 64)).done((5, 4))  # stops on the target
 
 
 def test_d_after_c_is_speed_mode(eng):

@@ -33,7 +33,6 @@ Example (in a terminal: ``bard-lab serve --tcp 0``; or in-process as here)::
 from __future__ import annotations
 
 import errno
-import math
 import os
 import select
 import socket
@@ -43,12 +42,14 @@ import time
 import traceback
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 from .. import khepera
 from ..protocol import KHEPERA, CommandError, Profile, UnknownCommand
-from .physics import DT_S
+from .controller import OnboardController, PositionMove
 from .robot import SimRobot
+
+__all__ = ["KheperaEngine", "LineFramer", "PositionMove", "PtyServer", "TcpServer",
+           "WakeLatency", "start_in_thread"]
 
 #: Values the virtual robot answers to I (A/D channels 0..5): which signal sits on which channel
 #: is UNCONFIRMED in the fact sheet, so the inside channels read mid-scale and the user ones 0.
@@ -62,68 +63,6 @@ REFUSED_LINGER_S = 5.0
 def _wrap32(value: int) -> int:
     """A signed 32-bit counter's value after ``value`` pulses (it wraps like the robot's)."""
     return (value - khepera.COUNTER_MIN) % 2**32 + khepera.COUNTER_MIN
-
-
-@dataclass
-class _Wheel:
-    target: int = 0
-    speed: float = 0.0  # the profile's current speed, units (pulses / 10 ms)
-
-
-@dataclass
-class PositionMove:
-    """The ``C`` command: each wheel runs to its target counter with a trapezoidal profile
-    (accelerate at ``acc``, cruise at ``max_speed``, brake so as to stop on the target).
-
-    Units as on the robot: speeds in pulses per 10 ms, accelerations in J units of
-    ``khepera.ACCEL_UNIT_MM_S2`` (KiKS's reading). ``step(counts)`` gives the speeds for the
-    next 10 ms step.
-
-    Example:
-        >>> move = PositionMove((100, 100), (20, 64, 20, 64))
-        >>> move.step((0, 0))
-        (0.25, 0.25)
-    """
-
-    targets: tuple[int, int]
-    profile: tuple[int, int, int, int]
-    wheels: list[_Wheel] = field(default_factory=list)
-    #: reached the targets; the robot stays in position mode until the next D or P
-    finished: bool = False
-
-    def __post_init__(self) -> None:
-        self.wheels = [_Wheel(t) for t in self.targets]
-
-    def _accel_per_step(self, acc_units: int) -> float:
-        per_s = acc_units * khepera.ACCEL_UNIT_MM_S2 / khepera.SPEED_UNIT_MM_S  # units per s
-        return per_s * DT_S
-
-    def step(self, counts: tuple[int, int]) -> tuple[float, float]:
-        out = []
-        for i, (wheel, count) in enumerate(zip(self.wheels, counts, strict=True)):
-            vmax = self.profile[2 * i]
-            acc = self._accel_per_step(self.profile[2 * i + 1])
-            remaining = wheel.target - count
-            if abs(remaining) <= 1 or vmax == 0 or acc == 0:
-                wheel.speed = 0.0
-                out.append(0.0)
-                continue
-            direction = 1.0 if remaining > 0 else -1.0
-            if wheel.speed * direction < 0:  # still going the other way: brake first
-                wheel.speed = math.copysign(max(0.0, abs(wheel.speed) - acc), wheel.speed)
-            else:
-                # at v units the wheel makes v pulses a step (1 unit = 1 pulse / 10 ms)
-                braking = math.sqrt(2.0 * acc * abs(remaining))
-                v = min(vmax, abs(wheel.speed) + acc, braking, float(abs(remaining)))
-                wheel.speed = direction * v
-            out.append(wheel.speed)
-        return out[0], out[1]
-
-    def at_target(self, counts: tuple[int, int]) -> tuple[bool, bool]:
-        return tuple(abs(w.target - c) <= 1 for w, c in zip(self.wheels, counts, strict=True))
-
-    def done(self, counts: tuple[int, int]) -> bool:
-        return all(self.at_target(counts)) and all(w.speed == 0.0 for w in self.wheels)
 
 
 class KheperaEngine:
@@ -149,7 +88,10 @@ class KheperaEngine:
         self.bus = bytearray(khepera.EXT_BUS_ADDR_MAX + 1)
         self.offset = (0, 0)  # G sets the counters: reported = simulated + offset
         self.commanded = (0, 0)  # the speed the controller is asked for (D, P, or C's profile)
-        self.move: PositionMove | None = None
+        body = robot.body
+        # the on-board position controller, on the counters the client sees (G's offset in)
+        self.controller = OnboardController(body.advance_to, self._counts, self._profile_speeds,
+                                            t_s=robot.time)
         self.commands_served = 0
         self._handlers = {
             "A": self._a, "B": self._b, "C": self._c, "D": self._d, "E": self._e, "F": self._f,
@@ -165,21 +107,18 @@ class KheperaEngine:
         return cls(SimRobot(world=world, seed=seed, noise=noise, pose=pose, start=start, baud=0))
 
     # ---- time ------------------------------------------------------------------------------
+    @property
+    def move(self) -> PositionMove | None:
+        """The last ``C`` move (finished or not), until a ``D`` or ``P`` takes over."""
+        return self.controller.move
+
     def advance(self) -> None:
-        """Run the simulation up to the wall clock (the C profile in 10 ms steps)."""
+        """Run the simulation up to the wall clock. The position controller steps once for
+        every whole control period of robot time (``khepera.CONTROL_PERIOD_S``), whenever
+        this is called: the move does not depend on how often the client polls."""
         robot = self.robot
         target = self.clock() - self._t0
-        if self.move is not None and not self.move.finished:
-            while robot.time + DT_S <= target + 1e-9:
-                counts = self._counts()
-                if self.move.done(counts):
-                    self.move.finished = True  # holds its target: still in position mode
-                    self._drive(0, 0)
-                    break
-                left, right = self.move.step(counts)
-                self.commanded = (round(left), round(right))
-                robot.body.set_wheels(left, right)  # the profile runs below one unit/step
-                robot.sleep(DT_S)
+        self.controller.run_until(target)
         if target > robot.time:
             robot.sleep(target - robot.time)
         if self.commanded != (0, 0):
@@ -187,12 +126,12 @@ class KheperaEngine:
 
     def busy(self) -> bool:
         """True while the motors are driven (the transport then ticks the simulation)."""
-        return (self.move is not None and not self.move.finished) or self.commanded != (0, 0)
+        return self.controller.active or self.commanded != (0, 0)
 
     def disconnect(self) -> None:
         """The client went away: stop the robot (and any position move)."""
         self.advance()
-        self.move = None
+        self.controller.cancel()
         self._drive(0, 0)
 
     def close(self) -> None:
@@ -229,6 +168,12 @@ class KheperaEngine:
         self.commanded = (left, right)
         self.robot.set_speed(left, right)
 
+    def _profile_speeds(self, left: float, right: float) -> None:
+        """The position controller sets the wheels (the body is at the control step's time;
+        the profile runs below one unit)."""
+        self.commanded = (round(left), round(right))
+        self.robot.body.set_wheels(left, right)
+
     def _a(self, kp: int, ki: int, kd: int) -> tuple:
         self.speed_pid = (kp, ki, kd)
         return ()
@@ -237,14 +182,17 @@ class KheperaEngine:
         return khepera.VIRTUAL_VERSION
 
     def _c(self, left: int, right: int) -> tuple:
-        self.move = PositionMove((left, right), self.profile_j)
-        if self.move.done(self._counts()):
-            self.move.finished = True
-            self._drive(0, 0)
+        # the profile is J's at the time of the C, and starts from the wheels' speeds now
+        running = self.controller.move
+        if running is not None and not running.finished:
+            start = tuple(w.speed for w in running.wheels)
+        else:
+            start = tuple(float(v) for v in self.commanded)
+        self.controller.start(PositionMove((left, right), self.profile_j, start))
         return ()
 
     def _d(self, left: int, right: int) -> tuple:
-        self.move = None
+        self.controller.cancel()
         self._drive(left, right)
         return ()
 
@@ -296,7 +244,7 @@ class KheperaEngine:
         return tuple(self.robot.ambient())
 
     def _p(self, left: int, right: int) -> tuple:
-        self.move = None
+        self.controller.cancel()
         scale = khepera.MAX_SPEED_UNITS / khepera.MAX_PWM
         self._drive(round(left * scale), round(right * scale))
         return ()
