@@ -10,13 +10,13 @@ with none of the host's scheduling jitter.
 
 Example:
     >>> client = ClockedClient(baud=9600, seed=0, noise=False)
-    >>> client.send("D,10,10")        # 8 + 3 characters: 12.6 ms of line time
+    >>> client.send("D,10,10")        # acts after 8 characters (9.2 ms), replied after 3 more
     b'd\\r\\n'
     >>> client.wait(1.0)
-    >>> client.send("H")
-    b'h,1000,1000\\r\\n'
+    >>> client.send("H")              # arrives at 1.015 s: 101 whole 10 ms steps at 10 pulses
+    b'h,1010,1010\\r\\n'
     >>> round(client.now_s, 4)
-    1.0268
+    1.0298
     >>> client.close()
 """
 
