@@ -296,18 +296,33 @@ class Robot(ABC):
         return khepera.mm_to_pulses(arc_mm)
 
     def _drive_pulses(self, left_pulses: int, right_pulses: int, speed_units: int | None) -> None:
-        """Run each wheel by its number of pulses (same magnitude), polling the encoders."""
+        """Check the move's speed, then run each wheel by its number of pulses."""
         speed = self.default_move_speed_units if speed_units is None else speed_units
         speed = _check_speed("move", speed)
         if speed <= 0:
             raise ValueError(f"move speed must be positive, got {speed}")
-        target = max(abs(left_pulses), abs(right_pulses))
-        if target == 0:
+        if max(abs(left_pulses), abs(right_pulses)) == 0:
             return
+        self._run_move(left_pulses, right_pulses, speed)
+
+    @staticmethod
+    def _move_limit_s(pulses: int, speed_units: int) -> float:
+        """How long a move may take before it counts as stalled (three times its cruise time,
+        plus 2 s)."""
+        return 3.0 * abs(pulses) / (speed_units * khepera.PULSES_PER_S_PER_UNIT) + 2.0
+
+    def _run_move(self, left_pulses: int, right_pulses: int, speed: int) -> None:
+        """Run the wheels by these pulses (same magnitude) at ``speed`` units, then stop.
+
+        This version drives from the host: speed commands, and the encoders polled at most
+        every ``POLL_S``, slowing over the last few millimetres. Its result depends on when
+        the polls happen. A backend with an on-board position controller overrides it (the
+        simulator does: its moves are the same whatever the poll interval).
+        """
+        target = max(abs(left_pulses), abs(right_pulses))
         sign_l = 1 if left_pulses >= 0 else -1
         sign_r = 1 if right_pulses >= 0 else -1
-        pulses_per_s = speed * khepera.PULSES_PER_S_PER_UNIT
-        limit_s = 3.0 * target / pulses_per_s + 2.0
+        limit_s = self._move_limit_s(target, speed)
         start_l, start_r = self.wheel_counts()
         t0 = self.time
         current = None

@@ -644,6 +644,14 @@ class RecordingRobot(Robot):
         self._inner.set_speed(left, right)
         self._recorder.commanded = (left, right)
 
+    def _run_move(self, left_pulses: int, right_pulses: int, speed: int) -> None:
+        # the robot below runs its own moves (the simulator's on its position controller), so
+        # a recorded run moves as the plain one; the move ends stopped
+        try:
+            self._inner._run_move(left_pulses, right_pulses, speed)
+        finally:
+            self._recorder.commanded = (0, 0)
+
     def proximity(self) -> list[int]:
         values = self._inner.proximity()
         if self._recorder.log_reads and not self._recorder.closed:

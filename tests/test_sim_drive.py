@@ -52,11 +52,15 @@ def test_spin_on_the_spot_without_noise():
     truth = robot.truth()
     left, right = robot.wheel_counts()
     assert left == -right
-    # without noise the heading is exactly what the encoders say ...
+    # the on-board controller stops each wheel when its counter reads the target ...
+    arc = round(math.radians(90) * khepera.WHEEL_BASE_MM / 2 / khepera.MM_PER_PULSE)
+    assert (left, right) == (-arc, arc)
+    # ... and without noise the heading is what the encoders say, to their resolution (the
+    # profile runs below one pulse a step, so each wheel is within half a pulse of its count)
     encoder_deg = math.degrees(khepera.pulses_to_mm(right - left) / khepera.WHEEL_BASE_MM)
-    assert truth.heading_deg == pytest.approx(encoder_deg, abs=1e-6)
-    # ... and the encoder-polling turn lands near its target (it stops after the last poll)
-    assert truth.heading_deg == pytest.approx(90.0, abs=4.0)
+    half_pulse_deg = math.degrees(khepera.pulses_to_mm(1.0) / khepera.WHEEL_BASE_MM)
+    assert truth.heading_deg == pytest.approx(encoder_deg, abs=half_pulse_deg)
+    assert truth.heading_deg == pytest.approx(90.0, abs=0.2)
     assert math.hypot(truth.x_mm, truth.y_mm) < 1e-6
 
 

@@ -28,7 +28,9 @@ from pathlib import Path
 import numpy as np
 
 from .. import khepera
+from ..errors import MotionTimeout
 from ..robot import Robot
+from .controller import OnboardController, PositionMove
 from .ir import IRModel
 from .physics import Body
 from .world import Truth, World
@@ -213,6 +215,45 @@ class SimRobot(Robot):
 
     def _close(self) -> None:
         self.body.advance_to(self._t)
+
+    # ---- moves: on the robot's own position controller ------------------------------------
+    #: J acceleration of ``move_forward`` and the turns: the steepest J allows (about
+    #: 800 mm/s^2, 10 speed units in 0.1 s), nearest to a speed command's step.
+    move_accel_units = khepera.PROFILE_ACCEL_MAX
+
+    def _run_move(self, left_pulses: int, right_pulses: int, speed: int) -> None:
+        """The move as the robot's on-board controller runs a ``C`` (``sim/controller.py``):
+        a trapezoidal profile at ``speed`` and :attr:`move_accel_units`, stepped every
+        control period of robot time. The host only polls the encoders (every ``POLL_S`` at
+        most) to see it end, so the result does not depend on the poll interval."""
+        start = self.wheel_counts()
+        acc = self.move_accel_units
+        move = PositionMove((start[0] + left_pulses, start[1] + right_pulses),
+                            (speed, acc, speed, acc),
+                            start_speeds=self.body.wheel_speeds_units())
+        body = self.body
+        controller = OnboardController(body.advance_to, body.counts, body.set_wheels,
+                                       t_s=self._t)
+        controller.start(move)
+        limit_s = self._move_limit_s(max(abs(left_pulses), abs(right_pulses)), speed)
+        t0 = self._t
+        try:
+            while True:
+                t_poll = self._t
+                controller.run_until(self._t + 2 * self._char_s)  # up to the H's arrival
+                counts = self.wheel_counts()
+                if move.finished:
+                    break
+                if self._t - t0 > limit_s:
+                    done = (abs(counts[0] - start[0]) + abs(counts[1] - start[1])) / 2
+                    raise MotionTimeout(
+                        f"move of {max(abs(left_pulses), abs(right_pulses))} pulses stalled "
+                        f"after {done:.0f} pulses in {self._t - t0:.1f} s (blocked by a wall?)")
+                waited = self._t - t_poll
+                if waited < self.POLL_S:
+                    self.sleep(self.POLL_S - waited)
+        finally:
+            self.stop()
 
     # ---- simulator only ---------------------------------------------------------------------
     def truth(self) -> Truth:
