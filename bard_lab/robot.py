@@ -268,11 +268,12 @@ class Robot(ABC):
         except Exception:  # noqa: BLE001 - never raise from a finaliser
             pass
 
-    # ---- kRobot-style moves, built once for every backend ---------------------------------
+    # ---- kRobot-style moves: checked here, run by _run_move (a backend may override it) ---
     def move_forward(self, mm: float, speed_units: int | None = None) -> None:
         """Drive straight by ``mm`` millimetres (negative: backwards), then stop.
 
-        Uses the wheel encoders, as kRobot's ``moveForwardDistance`` did.
+        Uses the wheel encoders, as kRobot's ``moveForwardDistance`` did; in the simulator
+        the robot's own position controller runs it (the same move however often it polls).
         Example: ``robot.move_forward(50)``.
         """
         pulses = khepera.mm_to_pulses(mm)

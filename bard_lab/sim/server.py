@@ -11,8 +11,8 @@ this off for fast tests).
 What the virtual robot does with each command (details in docs/protocol.md):
 
 - really simulated: ``B`` (answers ``khepera.VIRTUAL_VERSION``), ``C`` (move to position with
-  the ``J`` profile, on the on-board controller in robot time: ``sim/controller.py``), ``D``, ``E``, ``G``, ``H``, ``J``, ``K``, ``L``, ``N``, ``O``, ``P``
-  (duty mapped to a speed);
+  the ``J`` profile, on the on-board controller in robot time: ``sim/controller.py``),
+  ``D``, ``E``, ``G``, ``H``, ``J``, ``K``, ``L``, ``N``, ``O``, ``P`` (duty mapped to a speed);
 - stored and acknowledged: ``A`` and ``F`` (the simulated motors have no PID to tune);
 - plausible: ``I`` (fixed channel values), ``R``/``W`` (a 64-byte extension-bus memory);
 - ``T``: the turret error (no turret fitted); anything malformed or unknown: the error reply.
