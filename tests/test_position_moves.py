@@ -16,7 +16,12 @@ from bard_lab import khepera
 from bard_lab.errors import MotionTimeout
 from bard_lab.serial_robot import KRobot
 from bard_lab.sim.clocked import ClockedClient
-from bard_lab.sim.controller import OnboardController, PositionMove, braking_speed
+from bard_lab.sim.controller import (
+    OnboardController,
+    PositionMove,
+    braking_speed,
+    check_period,
+)
 from bard_lab.sim.robot import SimRobot
 from bard_lab.sim.server import KheperaEngine, PtyServer, start_in_thread
 from bard_lab.sim.world import World
@@ -111,6 +116,21 @@ def test_braking_speed_is_the_discrete_braking_distance():
     # brake by 1 unit a period from 4: 4 + 3 + 2 + 1 = 10 pulses
     assert braking_speed(10.0, 1.0) == pytest.approx(4.0)
     assert braking_speed(0.0, 0.25) == 0.0
+
+
+def test_the_control_period_must_be_whole_physics_steps():
+    check_period(khepera.CONTROL_PERIOD_S, 0.010)
+    check_period(0.020, 0.010)
+    for bad in (0.004, 0.015, 0.011):
+        with pytest.raises(ValueError, match="whole number of physics steps"):
+            check_period(0.010, bad)
+
+
+def test_bad_move_arguments_are_named():
+    with pytest.raises(ValueError, match="2 targets"):
+        PositionMove((1, 2, 3), (20, 64, 20, 64))
+    with pytest.raises(ValueError, match="control period"):
+        PositionMove((1, 2), (20, 64, 20, 64), period_s=0.0)
 
 
 def test_the_controller_steps_once_per_period_whenever_it_is_run():

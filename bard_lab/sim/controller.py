@@ -72,6 +72,18 @@ def braking_speed(remaining_pulses: float, gain_units: float,
     return a * (math.sqrt(0.25 + 2.0 * remaining_pulses / (pulses_per_unit * a)) - 0.5)
 
 
+def check_period(period_s: float, physics_dt_s: float) -> None:
+    """ValueError unless the control period is a whole number (>= 1) of physics steps: the
+    controller reads the counters at its boundaries, so the world must be stepped to them.
+
+    Example: ``check_period(0.010, 0.010)`` passes; ``check_period(0.010, 0.004)`` raises.
+    """
+    steps = period_s / physics_dt_s
+    if round(steps) < 1 or abs(steps - round(steps)) > 1e-9:
+        raise ValueError(f"the control period ({period_s} s) must be a whole number of physics "
+                         f"steps ({physics_dt_s} s)")
+
+
 @dataclass
 class _Wheel:
     target: int

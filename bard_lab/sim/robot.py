@@ -30,7 +30,7 @@ import numpy as np
 from .. import khepera
 from ..errors import MotionTimeout
 from ..robot import Robot
-from .controller import OnboardController, PositionMove
+from .controller import OnboardController, PositionMove, check_period
 from .ir import IRModel
 from .physics import Body
 from .world import Truth, World
@@ -232,6 +232,7 @@ class SimRobot(Robot):
                             (speed, acc, speed, acc),
                             start_speeds=self.body.wheel_speeds_units())
         body = self.body
+        check_period(khepera.CONTROL_PERIOD_S, body.dt_s)
         controller = OnboardController(body.advance_to, body.counts, body.set_wheels,
                                        t_s=self._t)
         controller.start(move)

@@ -45,7 +45,7 @@ from collections.abc import Callable
 
 from .. import khepera
 from ..protocol import KHEPERA, CommandError, Profile, UnknownCommand
-from .controller import OnboardController, PositionMove
+from .controller import OnboardController, PositionMove, check_period
 from .robot import SimRobot
 
 __all__ = ["KheperaEngine", "LineFramer", "PositionMove", "PtyServer", "TcpServer",
@@ -89,6 +89,7 @@ class KheperaEngine:
         self.offset = (0, 0)  # G sets the counters: reported = simulated + offset
         self.commanded = (0, 0)  # the speed the controller is asked for (D, P, or C's profile)
         body = robot.body
+        check_period(khepera.CONTROL_PERIOD_S, body.dt_s)
         # the on-board position controller, on the counters the client sees (G's offset in)
         self.controller = OnboardController(body.advance_to, self._counts, self._profile_speeds,
                                             t_s=robot.time)
