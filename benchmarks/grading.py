@@ -5,16 +5,21 @@ unique), about 20 hostile (endless loops, memory bombs, fork bursts, os._exit, f
 file tampering, huge output, syntax errors, missing functions). Target: at least 100
 submissions per minute on a 2-core machine.
 
-Run:  python benchmarks/grading.py [--count 100] [--jobs N] [--seed S]
+Each submission is graded the way `bard-lab grade` does it: the isolation is probed once,
+then every submission is parsed in a sandboxed worker and every exercise gets a fresh one.
+
+Run:  python benchmarks/grading.py [--count 100] [--jobs N] [--seed S] [--repeats 3] [--load]
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import os
 import random
 import resource
 import shutil
+import statistics
 import sys
 import tempfile
 import time
@@ -23,6 +28,7 @@ from pathlib import Path
 from bard_lab.grading.batch import default_jobs, grade_many
 from bard_lab.grading.cases import hidden_bank
 from bard_lab.grading.exercises import EXERCISES
+from bard_lab.grading.runner import Setup, isolation
 
 FIXTURES = Path(__file__).resolve().parent.parent / "tests" / "fixtures" / "submissions"
 GOOD = ["correct.py", "mutant_tiebreak.py", "mutant_heading.py", "mutant_wrap.py",
@@ -48,36 +54,70 @@ def make_class(folder: Path, count: int, rng: random.Random) -> list[Path]:
     return paths
 
 
+def _busy() -> None:  # pragma: no cover - a load generator
+    while True:
+        pass
+
+
+def one_run(args: argparse.Namespace, jobs: int, setup: Setup) -> dict:
+    folder = Path(tempfile.mkdtemp(prefix="bard-grading-bench-"))
+    try:
+        (folder / "subs").mkdir()
+        paths = make_class(folder / "subs", args.count, random.Random(1))
+        before_me = resource.getrusage(resource.RUSAGE_SELF)
+        before_children = resource.getrusage(resource.RUSAGE_CHILDREN)
+        start = time.monotonic()
+        with open(os.devnull, "w") as quiet:
+            reports = grade_many(paths, folder / "out", args.seed, jobs=jobs, progress=quiet,
+                                 setup=setup)
+        wall = time.monotonic() - start
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    me = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    grader = me.ru_utime + me.ru_stime - before_me.ru_utime - before_me.ru_stime
+    workers = (children.ru_utime + children.ru_stime - before_children.ru_utime
+               - before_children.ru_stime)
+    return {"n": len(reports), "wall": wall, "rate": len(reports) / wall * 60,
+            "grader_cpu": grader, "worker_cpu": workers,
+            "slowest": sorted(r.seconds for r in reports)[-1]}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--count", type=int, default=100)
     parser.add_argument("--jobs", type=int, default=None)
     parser.add_argument("--seed", default="benchmark")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--load", action="store_true",
+                        help="keep one core busy with another process while measuring")
     args = parser.parse_args()
     jobs = args.jobs or default_jobs()
-    folder = Path(tempfile.mkdtemp(prefix="bard-grading-bench-"))
+    setup = isolation()
+    start = time.monotonic()
+    cases = sum(len(hidden_bank(n, args.seed)) for n in EXERCISES)
+    bank_s = time.monotonic() - start
+    hog = None
+    if args.load:
+        hog = multiprocessing.Process(target=_busy, daemon=True)
+        hog.start()
     try:
-        (folder / "subs").mkdir()
-        paths = make_class(folder / "subs", args.count, random.Random(1))
-        start = time.monotonic()
-        cases = sum(len(hidden_bank(n, args.seed)) for n in EXERCISES)
-        bank_s = time.monotonic() - start
-        with open(os.devnull, "w") as quiet:
-            reports = grade_many(paths, folder / "out", args.seed, jobs=jobs, progress=quiet)
-        wall = time.monotonic() - start
+        runs = [one_run(args, jobs, setup) for _ in range(args.repeats)]
     finally:
-        shutil.rmtree(folder, ignore_errors=True)
-    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-    me = resource.getrusage(resource.RUSAGE_SELF)
-    slowest = sorted(reports, key=lambda r: -r.seconds)[:3]
-    print(f"graded {len(reports)} submissions ({cases} hidden cases each) with {jobs} jobs "
-          f"on {os.cpu_count()} cores")
-    print(f"bank generation: {bank_s:.2f} s")
-    print(f"wall time: {wall:.1f} s  ->  {len(reports) / wall * 60:.0f} submissions per minute "
-          f"(target >= 100)")
-    print(f"CPU: grader {me.ru_utime + me.ru_stime:.1f} s, workers "
-          f"{usage.ru_utime + usage.ru_stime:.1f} s")
-    print("slowest: " + ", ".join(f"{r.seconds:.1f} s" for r in slowest))
+        if hog is not None:
+            hog.terminate()
+    rates = sorted(r["rate"] for r in runs)
+    print(f"graded {runs[0]['n']} submissions ({cases} hidden cases each, 4 exercises) with "
+          f"{jobs} jobs on {os.cpu_count()} cores, isolation {setup.level}, "
+          f"{'one core loaded' if args.load else 'no extra load'}; load average before: "
+          f"{os.getloadavg()[0]:.2f}")
+    print(f"bank generation: {bank_s:.2f} s (once)")
+    for k, r in enumerate(runs, start=1):
+        print(f"run {k}: {r['wall']:.1f} s wall -> {r['rate']:.0f} submissions per minute; CPU "
+              f"per submission: grader {r['grader_cpu'] / r['n']:.3f} s, workers "
+              f"{r['worker_cpu'] / r['n']:.3f} s; slowest submission {r['slowest']:.1f} s")
+    print(f"submissions per minute: best {rates[-1]:.0f}, median {statistics.median(rates):.0f},"
+          f" worst {rates[0]:.0f} over {len(runs)} runs (target >= 100)")
     return 0
 
 

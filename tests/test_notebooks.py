@@ -199,7 +199,8 @@ def test_instructor_solutions_score_full_marks_with_the_grader(tmp_path):
               if any(n in EXERCISE_NAMES for n in EXPECTED_EXERCISES.get(p.name, []))]
     assert main(["grade", "--out", str(tmp_path), *map(str, graded)]) == 0
     for path in graded:
-        results = json.loads((tmp_path / path.stem / "results.json").read_text())
+        (folder,) = tmp_path.glob(f"{path.name}-*")  # the notebook's name and a hash
+        results = json.loads((folder / "results.json").read_text())
         mine = [n for n in EXPECTED_EXERCISES[path.name] if n in EXERCISE_NAMES]
         tests = [t for t in results["tests"] if t["name"].split(":")[0] in mine]
         assert tests, f"{path.name}: no tests for {mine}"

@@ -5,8 +5,9 @@ sandbox) is the token stream of its graded functions and everything they use, wi
 names renumbered, strings blanked and docstrings, comments and layout gone. Two submissions
 whose fingerprints are equal are the same code renamed and reformatted; the kit's reference
 solutions get a fingerprint the same way. :func:`compare` gives every submission its closest
-match and a similarity (difflib's ratio of the token streams, 1.0 for the same code), and
-flags exact matches for the instructor to look at. Nothing is penalised automatically.
+match and a similarity (the Jaccard index of the streams' 6-token windows, 1.0 for the same
+code; linear in the code's length, so a class of hundreds compares in well under a second),
+and flags exact matches for the instructor to look at. Nothing is penalised automatically.
 
 Example:
     >>> from bard_lab.grading.parse import fingerprint
@@ -19,7 +20,6 @@ Example:
 
 from __future__ import annotations
 
-import difflib
 import importlib
 import inspect
 from collections.abc import Iterable, Mapping
@@ -50,33 +50,50 @@ def kit_fingerprint(names: Iterable[str]) -> list[int]:
     return out
 
 
+SHINGLE = 6  # tokens per window
+
+
+def shingles(tokens: list[int]) -> frozenset[tuple[int, ...]]:
+    """The set of windows of :data:`SHINGLE` consecutive tokens (the whole stream if shorter)."""
+    if len(tokens) <= SHINGLE:
+        return frozenset([tuple(tokens)]) if tokens else frozenset()
+    return frozenset(tuple(tokens[k: k + SHINGLE]) for k in range(len(tokens) - SHINGLE + 1))
+
+
 def similarity(a: list[int], b: list[int]) -> float:
-    """How alike two fingerprints are: 1.0 for the same tokens, 0.0 for nothing in common."""
+    """How alike two fingerprints are: 1.0 for the same tokens, 0.0 for nothing in common.
+
+    Example:
+        >>> similarity([1, 2, 3, 4, 5, 6, 7], [1, 2, 3, 4, 5, 6, 7]), similarity([1], [])
+        (1.0, 0.0)
+    """
     if not a or not b:
         return 0.0
-    return difflib.SequenceMatcher(None, a, b, autojunk=False).ratio()
+    if a == b:
+        return 1.0
+    sa, sb = shingles(a), shingles(b)
+    return min(len(sa & sb) / len(sa | sb), 0.999)
 
 
 def compare(prints: Mapping[str, list[int]], kit: list[int] | None = None) -> list[Match]:
     """The closest match of every submission among the others (and the kit's, if given)."""
     names = list(prints)
+    sets = {n: shingles(prints[n]) for n in names}
     out = []
     for name in names:
         mine = prints[name]
         best, best_score = "", 0.0
-        others = [(n, prints[n]) for n in names if n != name]
+        others = [(n, prints[n], sets[n]) for n in names if n != name]
         if kit:
-            others.insert(0, (KIT, kit))
-        for other, theirs in others:
+            others.insert(0, (KIT, kit, shingles(kit)))
+        for other, theirs, their_set in others:
             if not mine or not theirs:
                 continue
             if mine == theirs:
                 best, best_score = other, 1.0
                 break
-            quick = difflib.SequenceMatcher(None, mine, theirs, autojunk=False)
-            if quick.real_quick_ratio() <= best_score or quick.quick_ratio() <= best_score:
-                continue
-            score = quick.ratio()
+            union = len(sets[name] | their_set)
+            score = min(len(sets[name] & their_set) / union, 0.999) if union else 0.0
             if score > best_score:
                 best, best_score = other, score
         flag = ""

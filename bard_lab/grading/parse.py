@@ -163,6 +163,8 @@ class _Tokens(ast.NodeVisitor):
         self.out.append(type(node).__name__)
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
             self.out.append(self.name(node.name))
+            if not isinstance(node, ast.ClassDef):
+                node.returns = None  # type hints are layout, not code
             body = node.body
             if (body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
                     and isinstance(body[0].value.value, str)):
@@ -178,8 +180,6 @@ class _Tokens(ast.NodeVisitor):
             self.out.append("." + node.attr)
         elif isinstance(node, ast.Constant):
             self.out.append("S" if isinstance(node.value, str) else repr(node.value))
-        elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
-            node.returns = None
         super().generic_visit(node)
         self.out.append(")")
 
