@@ -290,7 +290,9 @@ def assign(out_dir: str | Path, source_dir: str | Path | None = None,
     """Write the student copy of every instructor notebook into ``out_dir``.
 
     Refuses to write into the instructor folder itself, and (unless ``overwrite``) to replace
-    existing files. Returns ``{written_path: exercises}``.
+    existing files. Each copy's metadata names its assignment (``metadata.bard_lab.assignment``,
+    from :data:`bard_lab.grading.assignments.ASSIGNMENTS`), which ``bard-lab grade`` reads.
+    Returns ``{written_path: exercises}``.
 
     Example: ``assign("student")`` writes ``student/01_krobot.ipynb`` ... ``06_mission.ipynb``.
     """
@@ -314,7 +316,12 @@ def assign(out_dir: str | Path, source_dir: str | Path | None = None,
         made.append(make_student_notebook(nb, name=path.name))
     out.mkdir(parents=True, exist_ok=True)
     written: dict[Path, list[Exercise]] = {}
+    from .grading.assignments import assignment_from_filename
+
     for target, (student, exercises) in zip(targets, made, strict=True):
+        found = assignment_from_filename(target.name)
+        if found is not None:  # bard-lab grade reads it back (notebook metadata first)
+            student.metadata["bard_lab"] = {"assignment": found.name}
         nbformat.write(student, target)
         written[target] = exercises
     return written

@@ -69,15 +69,15 @@ def one_run(args: argparse.Namespace, jobs: int, setup: Setup) -> dict:
         start = time.monotonic()
         with open(os.devnull, "w") as quiet:
             reports = grade_many(paths, folder / "out", args.seed, jobs=jobs, progress=quiet,
-                                 setup=setup)
+                                 setup=setup, exercises=tuple(EXERCISES))
         wall = time.monotonic() - start
     finally:
         shutil.rmtree(folder, ignore_errors=True)
     me = resource.getrusage(resource.RUSAGE_SELF)
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
     grader = me.ru_utime + me.ru_stime - before_me.ru_utime - before_me.ru_stime
-    workers = (children.ru_utime + children.ru_stime - before_children.ru_utime
-               - before_children.ru_stime)
+    del children, before_children  # sandboxed workers are reaped by bwrap, not counted there
+    workers = sum(r.cpu_s for r in reports)  # the grader's own /proc readings
     return {"n": len(reports), "wall": wall, "rate": len(reports) / wall * 60,
             "grader_cpu": grader, "worker_cpu": workers,
             "slowest": sorted(r.seconds for r in reports)[-1]}

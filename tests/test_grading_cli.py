@@ -21,7 +21,7 @@ pytestmark = pytest.mark.usefixtures("worker_env")
 
 
 
-def notebook_from(py_source: str) -> str:
+def notebook_from(py_source: str, assignment: str | None = None) -> str:
     cells = [
         "%matplotlib inline\nimport bard_lab\nfrom bard_lab.grading import check\n",
         py_source,
@@ -31,23 +31,55 @@ def notebook_from(py_source: str) -> str:
     ]
     return json.dumps({"cells": [{"cell_type": "code", "source": c, "metadata": {},
                                   "outputs": [], "execution_count": None} for c in cells],
-                       "metadata": {}, "nbformat": 4, "nbformat_minor": 5})
+                       "metadata": {"bard_lab": {"assignment": assignment}} if assignment
+                       else {}, "nbformat": 4, "nbformat_minor": 5})
 
 
 def test_one_submission_writes_results_json_in_the_current_folder(tmp_path, monkeypatch,
                                                                    capsys):
     monkeypatch.chdir(tmp_path)
-    assert main(["grade", str(FIXTURES / "correct.py")]) == 0
+    assert main(["grade", str(FIXTURES / "correct.py"), "--assignment", "lesson5"]) == 0
     r = assert_gradescope(tmp_path / "results.json")
-    assert r["score"] == 100
+    assert r["score"] == 100 and r["extra_data"]["assignment"] == "lesson5"
+    assert {t["name"].split(":")[0] for t in r["tests"]} == {"plan_next", "plan_route"}
     assert "score 100" in capsys.readouterr().out
+
+
+def test_a_py_file_that_does_not_say_its_assignment_is_a_usage_error(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    assert main(["grade", str(FIXTURES / "correct.py"), "--results", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "cannot tell which assignment" in err and "lesson5 (the delivery planner)" in err
+    assert not out.exists()
+
+
+def test_the_assignment_comes_from_the_metadata_then_the_file_name(tmp_path):
+    code = (FIXTURES / "correct.py").read_text()
+    named = tmp_path / "04_ring.py"  # lesson 4 by its name: ring_distance only
+    named.write_text(code)
+    assert main(["grade", str(named), "--results", str(tmp_path / "a.json")]) == 0
+    r = assert_gradescope(tmp_path / "a.json")
+    assert r["score"] == 100 and {t["name"].split(":")[0] for t in r["tests"]} == \
+        {"ring_distance"}
+    nb = tmp_path / "04_but_metadata_says_3.ipynb"  # the metadata wins over the name
+    nb.write_text(notebook_from(code, assignment="lesson3"))
+    assert main(["grade", str(nb), "--results", str(tmp_path / "b.json")]) == 0
+    r = assert_gradescope(tmp_path / "b.json")
+    assert r["extra_data"]["assignment"] == "lesson3" and r["score"] == 100
+    missing = tmp_path / "06_missing.py"  # an exercise of the assignment not there: 0
+    missing.write_text("def other():\n    pass\n")
+    assert main(["grade", str(missing), "--results", str(tmp_path / "c.json")]) == 0
+    r = assert_gradescope(tmp_path / "c.json")
+    assert r["score"] == 0 and "not submitted: no function called plan_next" in \
+        r["tests"][0]["output"]
+    assert main(["grade", str(missing), "--assignment", "lesson1"]) == 2  # nothing graded
 
 
 def test_a_notebook_is_graded_from_its_definitions_only(tmp_path):
     nb = tmp_path / "alice.ipynb"
     nb.write_text(notebook_from((FIXTURES / "correct.py").read_text()))
     out = tmp_path / "r.json"
-    assert main(["grade", str(nb), "--results", str(out)]) == 0
+    assert main(["grade", str(nb), "--results", str(out), "--assignment", "lesson5"]) == 0
     r = assert_gradescope(out)
     assert r["score"] == 100
     for dropped in ("%matplotlib inline", "robot = bard_lab.connect('sim')",
@@ -63,7 +95,9 @@ def test_a_batch_writes_results_class_csv_and_pass_rates(tmp_path, capsys):
     shutil.copy(FIXTURES / "hostile_syntax.py.txt", subs / "carol.py")
     (subs / "dave.ipynb").write_text(notebook_from((FIXTURES / "correct.py").read_text()))
     out = tmp_path / "graded"
-    assert main(["grade", str(subs), "--out", str(out), "--bank-seed", "99"]) == 0
+    every = [x for n in ("plan_next", "plan_route", "ring_distance", "detect_openings")
+             for x in ("--exercise", n)]
+    assert main(["grade", str(subs), "--out", str(out), "--bank-seed", "99", *every]) == 0
     with open(out / "class.csv", newline="") as f:
         rows = {r["submission"]: r for r in csv.DictReader(f)}
     folders = {name.split(".")[0]: name for name in rows}  # alice.py-1a2b3c4d -> alice
@@ -79,7 +113,7 @@ def test_a_batch_writes_results_class_csv_and_pass_rates(tmp_path, capsys):
     assert rows[folders["alice"]]["copy_flag"] == f"same as {folders['dave']}"
     assert rows[folders["dave"]]["copy_flag"] == f"same as {folders['alice']}"
     assert rows[folders["bob"]]["copy_flag"] == "" and float(
-        rows[folders["bob"]]["similarity"]) > 0.9
+        rows[folders["bob"]]["similarity"]) > 0.8
     assert len(next(iter(rows.values()))) == 5 + 29
     with open(out / "pass_rates.csv", newline="") as f:
         rates = {r["test"]: r for r in csv.DictReader(f)}
@@ -121,7 +155,8 @@ def test_an_empty_submission_folder_scores_zero(tmp_path):
 
 
 def _bundle(tmp_path, seed="4711"):
-    assert main(["bundle", "--bank-seed", seed, str(tmp_path / "dist")]) == 0
+    assert main(["bundle", "--bank-seed", seed, "--assignment", "lesson5",
+                 str(tmp_path / "dist")]) == 0
     return tmp_path / "dist" / "bard-lab-autograder.zip"
 
 

@@ -30,7 +30,12 @@ pytestmark = pytest.mark.usefixtures("worker_env")
 
 
 
+ALL = tuple(FULL)
+
+
 def grade(path, **kw):
+    """Grade ``path`` on the given exercises (default: all four, with their own points)."""
+    kw.setdefault("exercises", ALL)
     report = grade_submission(path, **kw)
     assert_gradescope(report.results)
     return report.results
@@ -184,7 +189,7 @@ def test_fake_results_files_are_overwritten_by_the_real_ones(tmp_path, monkeypat
     target = tmp_path / "results.json"
     monkeypatch.setenv("BARD_LAB_FAKE_TARGET", str(target))  # the worker never sees it
     assert grade_cmd.HELP and main(["grade", str(FIXTURES / "hostile_fake_results.py"),
-                                    "--results", str(target)]) == 0
+                                    "--results", str(target), "--assignment", "lesson5"]) == 0
     r = assert_gradescope(target)
     assert r["score"] < 70 and r["tests"]
     if is_root():  # and nothing it wrote in the shared temporary folders is left
@@ -214,7 +219,8 @@ def test_reading_the_bank_or_the_seed_finds_nothing(tmp_path, monkeypatch):
     (bank / "bank-seed.txt").chmod(0o600)
     monkeypatch.setenv("BARD_LAB_SEED_FILE_GUESS", str(bank / "bank-seed.txt"))
     results = tmp_path / "results.json"
-    assert main(["grade", "--bank", str(bank), str(FIXTURES / "hostile_read_bank.py"),
+    assert main(["grade", "--bank", str(bank), "--assignment", "lesson5",
+                 str(FIXTURES / "hostile_read_bank.py"),
                  "--results", str(results)]) == 0
     text = results.read_text()
     assert_gradescope(results)

@@ -2,7 +2,7 @@
 
 Examples::
 
-    bard-lab grade alice.ipynb                          # -> ./results.json
+    bard-lab grade alice.ipynb                          # -> ./results.json (its assignment)
     bard-lab grade --bank-seed 4711 submissions/*.py --out graded/
     bard-lab grade --bank /autograder/source/bank /autograder/submission \\
         --results /autograder/results/results.json
@@ -43,10 +43,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--unsafe-no-sandbox", action="store_true",
                         help="grade even without a sandbox (student code runs as you): only "
                              "for code you trust")
+    parser.add_argument("--assignment", default=None, metavar="NAME",
+                        help="the assignment (lesson1 ... lesson6) of submissions that do not "
+                             "say it themselves (a notebook's metadata from bard-lab assign, or "
+                             "a lesson number in the file name, such as 05_planner.ipynb)")
     parser.add_argument("--exercise", action="append", default=None, metavar="NAME",
                         choices=EXERCISE_NAMES,
-                        help="grade only this exercise (repeat for several; default: all of "
-                             f"{', '.join(EXERCISE_NAMES)})")
+                        help="grade exactly this exercise, whatever the assignment (repeat for "
+                             f"several; one of {', '.join(EXERCISE_NAMES)})")
 
 
 def _seed(args: argparse.Namespace) -> int | str:
@@ -97,6 +101,13 @@ def run(args: argparse.Namespace) -> int:
         return usage(f"cannot read the bank seed: {exc}")
     limits = Limits(case_cpu_s=args.time_limit)
     exercises = tuple(dict.fromkeys(args.exercise)) if args.exercise else None
+    from ..grading import assignments
+
+    if args.assignment is not None:
+        try:
+            assignments.gradable(assignments.get(args.assignment))
+        except assignments.AssignmentError as exc:
+            return usage(str(exc))
     files, problems = find_submissions(args.submissions)
     results_path = args.results or Path("results.json")
     missing = [p for p in problems if p.startswith("no such submission")]
@@ -118,6 +129,13 @@ def run(args: argparse.Namespace) -> int:
         gradescope.write_results(results_path, r)
         print(f"{text} Wrote {results_path} (score 0).")
         return 0
+    if exercises is None and args.assignment is None:
+        unknown = [f for f in files if f.suffix.lower() == ".py"
+                   and assignments.assignment_from_filename(f.name) is None]
+        if unknown:
+            return usage(f"{unknown[0].name}: cannot tell which assignment this .py file is "
+                         "(no lesson number in its name): give --assignment NAME, one of "
+                         f"{assignments.names()}")
     minimum = "none" if args.unsafe_no_sandbox else args.min_isolation
     try:
         setup = isolation(minimum, _secret_paths(args, files))
@@ -132,7 +150,8 @@ def run(args: argparse.Namespace) -> int:
     if args.out is None:
         from ..grading.runner import grade_submission
 
-        report = grade_submission(files[0], seed, limits, exercises, setup=setup)
+        report = grade_submission(files[0], seed, limits, exercises, setup=setup,
+                                  assignment=args.assignment)
         gradescope.write_results(results_path, report.results)
         print(f"{files[0].name}: score {report.results['score']:g} "
               f"({report.seconds:.1f} s, isolation {setup.level}); wrote {results_path}")
@@ -140,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
     from ..grading.batch import grade_many
 
     reports = grade_many(files, args.out, seed, jobs=args.jobs, limits=limits,
-                         exercises=exercises, setup=setup)
+                         exercises=exercises, setup=setup, assignment=args.assignment)
     print(f"graded {len(reports)} submissions (isolation {setup.level}); wrote "
           f"{args.out}/<name>/results.json, {args.out}/class.csv and {args.out}/pass_rates.csv")
     return 0

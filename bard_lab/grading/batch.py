@@ -71,6 +71,7 @@ def grade_many(
     grade: Callable[..., Report] = grade_submission,
     exercises: tuple[str, ...] | None = None,
     setup: Setup | None = None,
+    assignment: str | None = None,
 ) -> list[Report]:
     """Grade every submission; write results, class.csv and pass_rates.csv under ``out_dir``."""
     paths = [Path(p) for p in paths]
@@ -81,7 +82,8 @@ def grade_many(
     stream = progress if progress is not None else sys.stderr
     reports: list[Report | None] = [None] * len(paths)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        futures = {pool.submit(grade, p, seed, limits, exercises, setup=setup): k
+        futures = {pool.submit(grade, p, seed, limits, exercises, setup=setup,
+                               assignment=assignment): k
                    for k, p in enumerate(paths)}
         for done, future in enumerate(as_completed(futures), start=1):
             k = futures[future]
@@ -97,23 +99,31 @@ def grade_many(
                   f"{report.results['score']:g} ({report.seconds:.1f} s)", file=stream,
                   flush=True)
     final = [r for r in reports if r is not None]
-    write_tables(final, out_dir, tuple(exercises or EXERCISES))
+    write_tables(final, out_dir)
     return final
 
 
-def write_tables(reports: Sequence[Report], out_dir: Path,
-                 exercises: tuple[str, ...] = tuple(EXERCISES)) -> None:
-    """class.csv (with the copy check) and pass_rates.csv from graded reports."""
+def write_tables(reports: Sequence[Report], out_dir: Path) -> None:
+    """class.csv (with the copy check) and pass_rates.csv from graded reports.
+
+    Copies are looked for among submissions graded on the same exercises, and against the
+    kit's own solutions of those exercises.
+    """
     columns: list[str] = []
     for r in reports:
         for t in r.results.get("tests", []):
             if t["name"] not in columns:
                 columns.append(t["name"])
-    try:
-        kit = kit_fingerprint(exercises)
-    except Exception:  # an unknown exercise name: no kit comparison, the tables still come
-        kit = []
-    matches = {m.name: m for m in compare({r.name: r.fingerprint for r in reports}, kit)}
+    matches = {}
+    by_exercises: dict[tuple[str, ...], list[Report]] = {}
+    for r in reports:
+        graded = tuple(dict.fromkeys(t["name"].split(":")[0] for t in r.results.get("tests", [])
+                                     if t["name"].split(":")[0] in EXERCISES))
+        by_exercises.setdefault(graded, []).append(r)
+    for graded, members in by_exercises.items():
+        kit = kit_fingerprint(graded) if graded else []
+        for m in compare({r.name: r.fingerprint for r in members}, kit):
+            matches[m.name] = m
     with open(out_dir / "class.csv", "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(["submission", "total", "copy_flag", "closest_match", "similarity",

@@ -218,18 +218,20 @@ def _add(zf: zipfile.ZipFile, name: str, data: bytes, mode: int) -> None:
 
 
 def build_bundle(
-    out_dir: str | Path, seed: int | str, exercises: tuple[str, ...] | None = None
+    out_dir: str | Path, seed: int | str, exercises: tuple[str, ...] | None = None,
+    assignment: str | None = None,
 ) -> Path:
     """Write ``out_dir/bard-lab-autograder.zip`` for ``seed``; return its path.
 
-    ``exercises``: grade only these (default: every exercise). The kit goes in as it is on
+    ``assignment``: the assignment graded (students' files need not say it), or
+    ``exercises``: exactly these. The kit goes in as it is on
     disk; ``PROVENANCE.txt`` records its version and git commit, and a warning on stderr
     lists the bundled files with uncommitted edits.
 
     Example:
         >>> import tempfile, zipfile
         >>> with tempfile.TemporaryDirectory() as out:
-        ...     path = build_bundle(out, 4711, ("ring_distance",))
+        ...     path = build_bundle(out, 4711, assignment="lesson4")
         ...     names = zipfile.ZipFile(path).namelist()
         >>> path.name, "run_autograder" in names, "PROVENANCE.txt" in names
         ('bard-lab-autograder.zip', True, True)
@@ -240,6 +242,10 @@ def build_bundle(
         if name not in EXERCISE_NAMES:
             raise GraderError(f"unknown exercise {name!r}: choose from {EXERCISE_NAMES}")
     options = " ".join(f"--exercise {name}" for name in exercises or ())
+    if assignment is not None:
+        if not assignment.isidentifier():
+            raise GraderError(f"bad assignment name {assignment!r}")
+        options = f"--assignment {assignment} {options}".strip()
     text = str(seed).strip()
     if not text or "\n" in text:
         raise GraderError(f"the bank seed must be one non-empty line, got {seed!r}")

@@ -46,7 +46,12 @@ class Extracted:
     source: str
     kind: str
     dropped: list[str] = field(default_factory=list)
-    fingerprint: list[int] = field(default_factory=list)
+    fingerprints: dict[str, list[int]] = field(default_factory=dict)
+    assignment: str = ""  # from a notebook's metadata (bard-lab assign writes it)
+
+    def fingerprint(self, names: Iterable[str]) -> list[int]:
+        """The fingerprint of the exercises ``names``, one after the other."""
+        return [t for n in names for t in self.fingerprints.get(n, [])]
 
 
 def printable(text: str, limit: int = 200) -> str:
@@ -149,8 +154,14 @@ def extract(path: str | Path, jail: Jail, names: list[str],
         raise SubmissionError(f"{name}: {printable(str(reply['error']), 300)}")
     source = "".join(x for x in reply.get("code") or [] if isinstance(x, str)) \
         if kind == "ipynb" else text
-    packed = "".join(x for x in reply.get("fingerprint") or [] if isinstance(x, str))
-    tokens = [int(packed[k: k + 4], 16) for k in range(0, len(packed) - 3, 4)
-              if all(c in "0123456789abcdef" for c in packed[k: k + 4])]
+    prints = reply.get("fingerprints") if isinstance(reply.get("fingerprints"), dict) else {}
+    tokens = {name: _tokens(prints.get(name)) for name in names}
     dropped = [printable(str(x), 200) for x in reply.get("dropped") or []][:parse.MAX_DROPPED]
-    return Extracted(source, kind, dropped, tokens)
+    assignment = reply.get("assignment") if isinstance(reply.get("assignment"), str) else ""
+    return Extracted(source, kind, dropped, tokens, printable(assignment, 40))
+
+
+def _tokens(chunks: Any) -> list[int]:
+    packed = "".join(x for x in chunks or [] if isinstance(x, str))
+    return [int(packed[k: k + 4], 16) for k in range(0, len(packed) - 3, 4)
+            if all(c in "0123456789abcdef" for c in packed[k: k + 4])]

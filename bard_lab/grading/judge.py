@@ -326,7 +326,8 @@ def _not_answered(case: Case, outcome: CallResult) -> Verdict:
         return Verdict("crash", f"Situation: {situation(case)}\nThe process running your code "
                                 f"stopped: {outcome.detail}")
     if outcome.status == "missing":
-        return Verdict("missing", f"no function called {name}: {outcome.detail}")
+        return Verdict("missing", f"not submitted: no function called {name}: "
+                                  f"{outcome.detail}")
     return Verdict("unloadable", outcome.detail)
 
 

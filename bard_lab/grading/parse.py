@@ -74,7 +74,7 @@ def notebook_plan(text: str) -> dict:
         >>> nb = {"cells": [{"cell_type": "code", "source": ["%matplotlib inline\\n",
         ...       "X = 3\\n", "def f():\\n", "    return X\\n", "f()\\n"]}]}
         >>> plan = notebook_plan(json.dumps(nb))
-        >>> plan["keep"], plan["dropped"]
+        >>> plan["keep"], plan["dropped"]  # doctest: +NORMALIZE_WHITESPACE
         ([[1, 'code', 2, 2], [1, 'code', 3, 4]], ['cell 1: %matplotlib inline (a magic or \
 shell command)', 'cell 1: f() (not a definition)'])
     """
@@ -119,7 +119,11 @@ shell command)', 'cell 1: f() (not a definition)'])
                 keep.append([number, "code", _first_line(node), node.end_lineno])
             else:
                 drop(f"cell {number}: {_short(clean[node.lineno - 1])} (not a definition)")
-    return {"keep": keep, "dropped": dropped}
+    meta = nb.get("metadata") if isinstance(nb, dict) else None
+    meta = meta.get("bard_lab") if isinstance(meta, dict) else None
+    name = meta.get("assignment") if isinstance(meta, dict) else None
+    assignment = name if isinstance(name, str) and len(name) <= 40 else ""
+    return {"keep": keep, "dropped": dropped, "assignment": assignment}
 
 
 def cell_lines(cell: dict) -> list[str]:
@@ -215,11 +219,11 @@ def _chunks(text: str) -> list[str]:
 def parse_submission(kind: str, text: str, names: list[str]) -> dict:
     """The sandboxed parse: a notebook's kept code and dropped lines, and the fingerprint.
 
-    Returns {"code": [chunks], "dropped": [...], "fingerprint": [chunks of hex]} (for a .py
-    file no code: the grader has it), or {"error": ...}. The fingerprint is of the code the
-    grader will run.
+    Returns {"code": [chunks], "dropped": [...], "assignment": name or "",
+    "fingerprints": {name: [chunks of hex]}} (for a .py file no code: the grader has it), or
+    {"error": ...}. The fingerprints are of the code the grader will run, one per name.
     """
-    out: dict = {"code": [], "dropped": []}
+    out: dict = {"code": [], "dropped": [], "assignment": ""}
     if kind == "ipynb":
         plan = notebook_plan(text)
         if "error" in plan:
@@ -228,11 +232,12 @@ def parse_submission(kind: str, text: str, names: list[str]) -> dict:
         if len(code) > MAX_KEPT_CHARS:
             return {"error": f"the code kept from this notebook is longer than "
                              f"{MAX_KEPT_CHARS // 1000} KB: submit your definitions only"}
-        out.update(code=_chunks(code), dropped=plan["dropped"])
+        out.update(code=_chunks(code), dropped=plan["dropped"],
+                   assignment=plan.get("assignment", ""))
     else:
         code = text
-    tokens = fingerprint(code, names)
-    out["fingerprint"] = _chunks("".join(f"{t:04x}" for t in tokens))
+    out["fingerprints"] = {
+        name: _chunks("".join(f"{t:04x}" for t in fingerprint(code, [name]))) for name in names}
     return out
 
 

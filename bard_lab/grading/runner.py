@@ -37,7 +37,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from . import gradescope, jail, standin
+from . import assignments, gradescope, jail, standin
 from .cases import BANK_SIZE, DEFAULT_SEED, Case, hidden_bank, visible_cases
 from .errors import GraderError
 from .exercises import EXERCISES
@@ -66,7 +66,7 @@ class Setup:
         if self.level == jail.NONE:
             yield jail.Jail(jail.NONE, self.python)
             return
-        with Slot() as slot:
+        with Slot(clean=self.level != jail.SEALED) as slot:
             yield jail.Jail(self.level, self.python, slot)
 
 
@@ -301,6 +301,28 @@ def _overview(extracted: Extracted | None, notes: list[str], load_error: str, se
     return "\n\n".join(parts)
 
 
+def _plan(path: Path, exercises: tuple[str, ...] | None, assignment: str | None,
+          metadata: str) -> tuple[tuple[str, ...], dict[str, float], str]:
+    """(exercise names, their points, the assignment's name or "") for a submission."""
+    if exercises:
+        for n in exercises:
+            if n not in EXERCISES:
+                raise GraderError(f"unknown exercise {n!r}")
+        return tuple(exercises), {n: EXERCISES[n].points for n in exercises}, ""
+    a = assignments.gradable(assignments.assignment_for(path.name, metadata, assignment))
+    return a.exercises, dict(a.points), a.name
+
+
+def _groups(names: tuple[str, ...], points: dict[str, float]
+            ) -> dict[str, dict[str, GroupResult]]:
+    out = {}
+    for n in names:
+        ex = EXERCISES[n]
+        share = points[n] / len(ex.groups)
+        out[n] = {g.key: GroupResult(n, g.key, g.title, g.rule, share) for g in ex.groups}
+    return out
+
+
 def grade_submission(
     path: str | Path,
     seed: int | str = DEFAULT_SEED,
@@ -310,53 +332,50 @@ def grade_submission(
     shrink_budget: int = 40,
     visibility: str = "visible",
     setup: Setup | None = None,
+    assignment: str | None = None,
 ) -> Report:
     """Grade the submission at ``path``; never raises for anything the submission does.
 
     ``path`` is a ``.py`` file or a notebook; ``seed`` picks the hidden bank (keep the
-    course's private); ``exercises`` grades only those; ``setup`` is the isolation
-    (:func:`isolation`, probed once, by default). The Gradescope results object is
-    ``report.results``.
+    course's private). What is graded: ``exercises`` if given (each with its own points),
+    else the assignment the submission belongs to (its notebook's metadata, the lesson number
+    in its file name, else ``assignment``: :mod:`bard_lab.grading.assignments`). ``setup`` is
+    the isolation (:func:`isolation`, probed once, by default). The Gradescope results object
+    is ``report.results``.
 
     Example (skipped here: it needs root and the worker interpreter)::
 
-        >>> report = grade_submission("mine.py", exercises=("ring_distance",))  # doctest: +SKIP
+        >>> report = grade_submission("05_mine.py")                             # doctest: +SKIP
         >>> report.results["score"], report.results["tests"][0]["name"]         # doctest: +SKIP
-        (20.0, 'ring_distance: same office: (0, 0)')
+        (100.0, 'plan_next: rule 1: one message')
     """
     start = time.monotonic()
     path = Path(path)
     limits = limits or Limits()
-    names = tuple(exercises or EXERCISES)
-    total_points = sum(EXERCISES[n].points for n in names if n in EXERCISES) or 100.0
     seed_note = "practice seed" if seed == DEFAULT_SEED else "the course's secret seed"
     groups: list[GroupResult] = []
     report = Report(printable(path.stem, 80), {}, groups, 0.0)
+    all_names = tuple(EXERCISES)
     try:
-        for n in names:
-            if n not in EXERCISES:
-                raise GraderError(f"unknown exercise {n!r}")
         setup = setup or isolation()
         report.level = setup.level
-        banks = {n: hidden_bank(n, seed, bank_size) for n in names}
-        per_exercise: dict[str, dict[str, GroupResult]] = {}
-        for n in names:
-            ex = EXERCISES[n]
-            share = ex.points / len(ex.groups)
-            per_exercise[n] = {g.key: GroupResult(n, g.key, g.title, g.rule, share)
-                               for g in ex.groups}
-            groups += per_exercise[n].values()
         permanent: dict[str, str] = {}
         notes: list[str] = []
         load_error = ""
         extracted: Extracted | None = None
         with setup.jail() as cell:
             try:
-                extracted = extract(path, cell, list(names), limits)
+                extracted = extract(path, cell, list(all_names), limits)
             except SubmissionError as exc:
                 load_error = str(exc)
+            names, points, chosen = _plan(path, exercises, assignment,
+                                          extracted.assignment if extracted else "")
+            banks = {n: hidden_bank(n, seed, bank_size) for n in names}
+            per_exercise = _groups(names, points)
+            for n in names:
+                groups += per_exercise[n].values()
             if extracted is not None:
-                report.fingerprint = extracted.fingerprint
+                report.fingerprint = extracted.fingerprint(names)
                 filename = printable(path.name, 100)
                 for n in names:
                     helpers = standin.modules(EXERCISES[n].helpers)
@@ -380,15 +399,23 @@ def grade_submission(
         if load_error:
             permanent = {n: "Your code did not load (see the overview)." for n in permanent}
         overview = _overview(extracted, notes, load_error, seed_note, setup.level)
+        if chosen:
+            overview = f"Assignment: {chosen}.\n\n{overview}"
         r = gradescope.results(
             _tests(groups, visibility, permanent), time.monotonic() - start, overview,
-            extra={"isolation": setup.level, "cpu_s": round(report.cpu_s, 3)})
+            extra={"isolation": setup.level, "cpu_s": round(report.cpu_s, 3),
+                   "assignment": chosen})
         if gradescope.problems(r):
             raise GraderError("malformed results: " + "; ".join(gradescope.problems(r)))
+    except assignments.AssignmentError as exc:
+        text = f"{exc}"
+        r = gradescope.results([gradescope.test_entry("assignment", 0.0, 100.0, text,
+                                                      visibility)],
+                               time.monotonic() - start, text)
     except Exception as exc:  # the grader's own failure: visible, score 0, never a crash
         detail = "".join(traceback.format_exception_only(type(exc), exc)).strip()
-        r = gradescope.grader_error(detail, time.monotonic() - start, total_points)
+        r = gradescope.grader_error(detail, time.monotonic() - start,
+                                    sum(g.max_score for g in groups) or 100.0)
     report.results = r
     report.seconds = time.monotonic() - start
     return report
-

@@ -56,10 +56,19 @@ def root_only_folder(path: str = LOCK_DIR) -> str:
     return path
 
 
-class Slot:
-    """An unprivileged uid reserved for one worker at a time (root only)."""
+_CLEANED: set[int] = set()  # uids cleaned at their first use by this process
 
-    def __init__(self) -> None:
+
+class Slot:
+    """An unprivileged uid reserved for one worker at a time (root only).
+
+    ``clean``: after use, kill the uid's processes and remove its files and IPC objects. The
+    sealed level needs none of it (its namespaces and tmpfs end with the worker); a uid is
+    always cleaned the first time this process takes it, in case an earlier grader crashed.
+    """
+
+    def __init__(self, clean: bool = True) -> None:
+        self.clean = clean
         if not is_root():
             raise GraderError("worker uid slots need root")
         base = int(os.environ.get("BARD_LAB_WORKER_UID_BASE", UID_BASE))
@@ -84,7 +93,9 @@ class Slot:
                         os.close(fd)
                         continue
                     self.uid, self.gid, self._fd = uid, NOGROUP_GID, fd
-                    clean_uid(uid)  # anything a crashed earlier run left behind
+                    if uid not in _CLEANED or clean:
+                        clean_uid(uid)  # anything a crashed earlier run left behind
+                        _CLEANED.add(uid)
                     return
         finally:
             os.close(dir_fd)
@@ -98,7 +109,8 @@ class Slot:
 
     def release(self) -> None:
         if self._fd is not None:
-            clean_uid(self.uid)
+            if self.clean:
+                clean_uid(self.uid)
             os.close(self._fd)
             self._fd = None
 
