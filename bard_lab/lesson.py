@@ -5,6 +5,8 @@
 - :func:`open_robot` turns the notebooks' one-line switch ``ROBOT = "sim"`` into a robot:
   ``"sim"`` (the in-process simulator), ``"virtual"`` (the virtual serial Khepera, started
   here in a subprocess) or a serial port / URL of a real or virtual Khepera.
+  :func:`reopener` gives the recipe to open such a robot again with the same settings (the
+  live tuner's "Reopen robot" button uses it).
 - :class:`VirtualKhepera` starts ``bard-lab serve --pty`` and reads the port it prints.
 - :func:`mine_or_reference` lets a later cell fall back on the kit's reference when the
   student's exercise is still a "not done yet" stub, and says so plainly.
@@ -17,11 +19,14 @@ Example:
 
 from __future__ import annotations
 
+import atexit
+import functools
 import os
 import re
 import subprocess
 import sys
 import threading
+import weakref
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -163,6 +168,9 @@ class VirtualKhepera:
 
 
 _VIRTUAL: list[VirtualKhepera] = []
+# robot -> (target, options) it was opened with, for reopener(); weak, so it keeps no robot alive
+_RECIPES: weakref.WeakKeyDictionary[Any, tuple[str, dict[str, Any]]] = (
+    weakref.WeakKeyDictionary())
 
 
 def open_robot(target: str = "sim", **options: Any) -> Any:
@@ -177,6 +185,35 @@ def open_robot(target: str = "sim", **options: Any) -> Any:
     Example:
         >>> robot = open_robot("sim", seed=1, start=(101, "cw")); robot.close()
     """
+    robot = _open(target, options)
+    _RECIPES[robot] = (target, dict(options))
+    return robot
+
+
+def reopener(robot: Any) -> Callable[[], Any] | None:
+    """A function that opens a new robot the way :func:`open_robot` opened ``robot`` (the
+    same target and options: a fresh simulator at the same start, a new virtual Khepera, the
+    same serial port), or None if ``robot`` did not come from :func:`open_robot`.
+
+    Example:
+        >>> robot = open_robot("sim", seed=2, start=(101, "cw")); robot.close()
+        >>> again = reopener(robot)()
+        >>> again.closed, again.seed
+        (False, 2)
+        >>> again.close(); reopener(object()) is None
+        True
+    """
+    try:
+        recipe = _RECIPES.get(robot)
+    except TypeError:  # not weakly referenceable: not one of ours
+        return None
+    if recipe is None:
+        return None
+    target, options = recipe
+    return functools.partial(open_robot, target, **options)
+
+
+def _open(target: str, options: dict[str, Any]) -> Any:
     from .connection import connect
 
     if not isinstance(target, str) or not target:
@@ -217,6 +254,11 @@ def close_virtual_robots() -> int:
         _VIRTUAL.pop().close()
         count += 1
     return count
+
+
+# a virtual Khepera started after the notebook's last cell (the live tuner's "Reopen robot")
+# still ends with the kernel
+atexit.register(close_virtual_robots)
 
 
 def mine_or_reference(name: str, mine: Callable[..., Any], reference: Callable[..., Any],

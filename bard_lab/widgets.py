@@ -26,14 +26,14 @@ from __future__ import annotations
 
 import html
 import io
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import ipywidgets as widgets
 import numpy as np
 
 from . import detect
-from .errors import BardLabError
+from .errors import BardLabError, RobotClosedError
 
 #: Distance (mm of travel) within which a detection counts as finding a true opening.
 DEFAULT_TOLERANCE_MM = 40.0
@@ -46,6 +46,28 @@ def _figure(width_in: float, height_in: float, rows: int = 1) -> tuple[Any, Any]
     fig = Figure(figsize=(width_in, height_in))
     axes = fig.subplots(rows, 1, sharex=True) if rows > 1 else fig.subplots()
     return fig, axes
+
+
+def grid_slider(value: int, lo: int, hi: int, step: int, **options: Any) -> widgets.IntSlider:
+    """An IntSlider whose steps pass through ``value``, within ``lo..hi``.
+
+    The slider's keys (and drags) move by ``step`` from its ``min``; a value off that grid
+    (275 on a 0, 10, 20, ... slider) could be shown but never returned to. So ``min`` is the
+    lowest value ``>= lo`` on ``value``'s grid, and ``max`` the highest ``<= hi``.
+
+    Example:
+        >>> s = grid_slider(275, 0, 600, 10)
+        >>> (s.min, s.value, s.max, s.step)
+        (5, 275, 595, 10)
+    """
+    value, lo, hi, step = int(value), int(lo), int(hi), int(step)
+    if step < 1:
+        raise ValueError(f"a slider's step must be a whole number >= 1, got {step}")
+    if not lo <= value <= hi:
+        raise ValueError(f"value {value} is outside {lo}..{hi}")
+    first = lo + (value - lo) % step
+    last = first + (hi - first) // step * step
+    return widgets.IntSlider(value=value, min=first, max=last, step=step, **options)
 
 
 def _fig_png(fig: Any) -> bytes:
@@ -61,6 +83,9 @@ class ThresholdTuner(widgets.VBox):
     travelled, true opening starts), e.g. from ``trace.labelled_run("right")``; see
     :meth:`from_traces`. ``detector`` is the function to try (default: the kit's
     :func:`bard_lab.detect.detect_openings`; a student's own works the same way).
+
+    The slider moves in ``step`` counts through ``threshold`` (see :func:`grid_slider`), so
+    its keys can always come back to the starting value.
 
     Attributes: ``threshold`` (IntSlider, counts), ``trace`` (Dropdown), ``scores`` (HTML),
     ``image`` (the plot), ``result`` (the last :class:`bard_lab.detect.MatchResult`),
@@ -86,8 +111,8 @@ class ThresholdTuner(widgets.VBox):
         self.width_in = width_in
         self.renders = 0
         self.trace = widgets.Dropdown(options=list(self.runs), description="trace")
-        self.threshold = widgets.IntSlider(
-            value=int(threshold), min=0, max=int(max_threshold), step=int(step),
+        self.threshold = grid_slider(
+            int(threshold), 0, int(max_threshold), int(step),
             description="threshold", continuous_update=False,
             layout=widgets.Layout(width="420px"))
         self.scores = widgets.HTML()
@@ -203,6 +228,12 @@ class LiveTuner(widgets.VBox):
     Works on any robot (simulator, virtual or real Khepera); on the simulator the status also
     shows what was really beside the robot and how often it touched a wall.
 
+    If the robot is closed (a later cell ran ``robot.close()``), the status line says so and,
+    when the tuner knows how to open it again, a "Reopen robot" button appears: it connects a
+    new robot with the same settings (:meth:`reopen`) and starts the tuner's run afresh.
+    ``reopen`` is that recipe, a function of no arguments returning a new robot; by default
+    the one :func:`bard_lab.lesson.open_robot` recorded for ``robot``, if it opened it.
+
     Example::
 
         live = LiveTuner(robot, side="right")
@@ -211,19 +242,61 @@ class LiveTuner(widgets.VBox):
     """
 
     def __init__(self, robot: Any, side: str = "right", params: Any = None, *,
-                 stretch_s: float = 30.0, window: int = 400, width_in: float = 9.0) -> None:
+                 stretch_s: float = 30.0, window: int = 400, width_in: float = 9.0,
+                 reopen: Callable[[], Any] | None = None) -> None:
+        from . import lesson
         from .behaviors import WallFollowParams
 
         if side not in ("left", "right"):
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
         if stretch_s <= 0:
             raise ValueError(f"stretch_s must be positive, got {stretch_s}")
+        if reopen is not None and not callable(reopen):
+            raise TypeError(f"reopen must be a function returning a new robot, got {reopen!r}")
         self.robot = robot
+        self.reopener = reopen if reopen is not None else lesson.reopener(robot)
         self.side = side
         self.params = params if params is not None else WallFollowParams()
         self.stretch_s = float(stretch_s)
         self.window = int(window)
         self.width_in = width_in
+        self._start_run()
+        p = self.params
+        # each slider's steps pass through its starting value (275 by default), so the keys
+        # can always come back to it
+        self.threshold = grid_slider(
+            round(p.opening_threshold_counts), 20, 800, 10,
+            description="opening", continuous_update=False)
+        self.too_close = grid_slider(
+            int(p.too_close_counts), 100, 1000, 10,
+            description="too close", continuous_update=False)
+        self.too_far = grid_slider(
+            int(p.too_far_counts), 20, 900, 10,
+            description="too far", continuous_update=False)
+        self.next_button = widgets.Button(description="Next place", icon="step-forward")
+        self.play = widgets.Play(interval=300, min=0, max=10**6, step=1, description="drive")
+        # shown only while the robot is closed and the tuner knows how to open it again
+        self.reopen_button = widgets.Button(description="Reopen robot", icon="plug",
+                                            button_style="warning",
+                                            layout=widgets.Layout(display="none"))
+        self.reopen_button.add_class("bard-live-reopen")
+        self.status = widgets.HTML()
+        self.image = widgets.Image(format="png")
+        self.image.add_class("bard-live-plot")
+        self.next_button.on_click(self._next_clicked)
+        self.reopen_button.on_click(lambda _: self.reopen())
+        self.play.observe(self._tick, names="value")
+        self.too_close.observe(self._limits_changed, names="value")
+        self.too_far.observe(self._limits_changed, names="value")
+        super().__init__([
+            widgets.HBox([self.threshold, self.too_close, self.too_far]),
+            widgets.HBox([self.next_button, self.play, self.reopen_button]), self.status,
+            self.image])
+        self.add_class("bard-live")
+        self._redraw()
+
+    def _start_run(self) -> None:
+        """Forget the run so far (a new robot starts a new one)."""
         self.samples: list[Any] = []
         self.places: list[tuple[str, float]] = []  # (kind, odometer mm)
         self.detections: list[int] = []  # indices into samples
@@ -232,30 +305,33 @@ class LiveTuner(widgets.VBox):
         self.odometer_mm = 0.0
         self.last_reason = ""
         self.problem = ""  # what stopped the last stretch, if it failed
-        p = self.params
-        self.threshold = widgets.IntSlider(
-            value=int(p.opening_threshold_counts), min=20, max=800, step=10,
-            description="opening", continuous_update=False)
-        self.too_close = widgets.IntSlider(
-            value=int(p.too_close_counts), min=100, max=1000, step=10,
-            description="too close", continuous_update=False)
-        self.too_far = widgets.IntSlider(
-            value=int(p.too_far_counts), min=20, max=900, step=10,
-            description="too far", continuous_update=False)
-        self.next_button = widgets.Button(description="Next place", icon="step-forward")
-        self.play = widgets.Play(interval=300, min=0, max=10**6, step=1, description="drive")
-        self.status = widgets.HTML()
-        self.image = widgets.Image(format="png")
-        self.image.add_class("bard-live-plot")
-        self.next_button.on_click(lambda _: self.drive(1))
-        self.play.observe(self._tick, names="value")
-        self.too_close.observe(self._limits_changed, names="value")
-        self.too_far.observe(self._limits_changed, names="value")
-        super().__init__([
-            widgets.HBox([self.threshold, self.too_close, self.too_far]),
-            widgets.HBox([self.next_button, self.play]), self.status, self.image])
-        self.add_class("bard-live")
+        self._last_time_s = 0.0
+
+    @property
+    def robot_closed(self) -> bool:
+        """True when the robot has been closed (``robot.close()``): it cannot drive."""
+        return bool(getattr(self.robot, "closed", False))
+
+    def reopen(self) -> Any:
+        """Connect a new robot with the same settings as the closed one, and start afresh
+        (the sliders keep their values). Returns the new robot.
+
+        RuntimeError if the tuner has no recipe for it (the robot was not opened with
+        :func:`bard_lab.lesson.open_robot` and no ``reopen`` was given).
+        """
+        if self.reopener is None:
+            raise RuntimeError("this tuner does not know how the robot was opened: connect a "
+                               "robot again and make a new LiveTuner")
+        self.robot = self.reopener()
+        self._start_run()
         self._redraw()
+        return self.robot
+
+    def _next_clicked(self, _button: Any) -> None:
+        try:
+            self.drive(1)
+        except RobotClosedError:
+            pass  # the status line says so, with the way out
 
     def _limits_changed(self, change: Any) -> None:
         # keep the band the right way round (too far below too close): the slider just moved
@@ -277,16 +353,26 @@ class LiveTuner(widgets.VBox):
     def _tick(self, change: Any) -> None:
         try:
             self.drive(1)
+        except RobotClosedError:
+            self.play.playing = False  # the status line says so
         except Exception:
             self.play.playing = False
             raise
 
     def drive(self, places: int = 1) -> None:
-        """Drive on round the block until ``places`` more doors/corners have been met."""
+        """Drive on round the block until ``places`` more doors/corners have been met.
+
+        RobotClosedError (after the status line has said so) if the robot is closed.
+        """
         from .behaviors import follow_block
 
         if isinstance(places, bool) or not isinstance(places, int) or places < 1:
             raise ValueError(f"places must be a whole number >= 1, got {places!r}")
+        if self.robot_closed:
+            self.play.playing = False
+            self._redraw()
+            raise RobotClosedError(f"the robot is closed ({self.robot!r}): "
+                                   + self._closed_advice())
         truth = getattr(self.robot, "truth", None)
 
         def on_step(sample: Any) -> None:
@@ -303,7 +389,8 @@ class LiveTuner(widgets.VBox):
                 self.play.playing = False
                 break
             finally:
-                self.robot.stop()
+                if not self.robot_closed:
+                    self.robot.stop()
             base = self.odometer_mm
             for sample in run.samples:
                 self.samples.append(sample)
@@ -321,21 +408,36 @@ class LiveTuner(widgets.VBox):
                 break
         self._redraw()
 
+    def _closed_advice(self) -> str:
+        if self.reopener is not None:
+            return "press Reopen robot (or call .reopen()) to connect it again"
+        return "connect a robot again and make a new LiveTuner"
+
     def _redraw(self) -> None:
         from .khepera import LEFT_SIDE, RIGHT_SIDE
 
         sensor = RIGHT_SIDE if self.side == "right" else LEFT_SIDE
         kinds = ", ".join(k for k, _ in self.places[-6:]) or "none yet"
+        closed = self.robot_closed
         beside = ""
-        if hasattr(self.robot, "truth"):
+        if hasattr(self.robot, "truth") and not closed:
             t = self.robot.truth()
             beside = (f" &nbsp; really beside it: <span id='bard-live-beside'>"
                       f"{html.escape(getattr(t, self.side))}</span>; wall contacts: "
                       f"<span id='bard-live-contacts'>{self.contacts}</span> steps")
         trouble = (f"<br><b>stopped</b>: <span id='bard-live-problem'>"
                    f"{html.escape(self.problem)}</span>") if self.problem else ""
+        if closed:
+            trouble += (f"<br><b>the robot is closed</b> (a later cell ran robot.close()?): "
+                        f"<span id='bard-live-closed'>{html.escape(self._closed_advice())}"
+                        f"</span>")
+        else:
+            self._last_time_s = float(self.robot.time)
+        self.reopen_button.layout.display = (
+            "" if closed and self.reopener is not None else "none")
+        self.next_button.disabled = closed
         self.status.value = (
-            f"<div id='bard-live-status'>t = {self.robot.time:.1f} s; stretches: "
+            f"<div id='bard-live-status'>t = {self._last_time_s:.1f} s; stretches: "
             f"<span id='bard-live-stretches'>{self.stretches}</span>; places met: "
             f"<span id='bard-live-places'>{len(self.places)}</span> (last: {kinds}); "
             f"openings detected: <span id='bard-live-detections'>{len(self.detections)}"

@@ -166,11 +166,10 @@ def test_threshold_slider_updates_scores_and_plot(jupyterlab):
             for _ in range(PRESSES):
                 page.keyboard.press("ArrowLeft")
             # the kernel has caught up with the last key press: the scores are for the new value.
-            # Each press steps down to the next multiple of the slider's step (10), so a start
-            # off that grid (the default 275) first snaps to 270.
-            target = start
-            for _ in range(PRESSES):
-                target = max(0, (target - 1) // 10 * 10)
+            # The slider's steps of 10 pass through its start (the default 275: its grid is
+            # 5, 15, ... 595), so each press is 10 counts down, to the slider's min at most.
+            lowest = int(float(handle.get_attribute("aria-valuemin")))
+            target = max(lowest, start - 10 * PRESSES)
             page.wait_for_function(
                 "(t) => { const e = document.getElementById('bard-tuner-threshold');"
                 " return e && e.textContent.trim() === String(t); }", arg=target, timeout=60_000)

@@ -210,3 +210,64 @@ def test_replay_viewer_aligns_the_clocks_of_a_mission_run_after_a_wait():
     assert "corner A" in viewer.events.value and "office 102" not in viewer.events.value
     # an explicit origin wins
     assert ReplayViewer(log, t0_s=0.0).origin_s == 0.0
+
+
+# ---- sliders on their step; a closed robot -----------------------------------------------
+def test_the_sliders_steps_pass_through_their_starting_values():
+    from bard_lab.behaviors import WallFollowParams
+    from bard_lab.widgets import grid_slider
+
+    default = round(WallFollowParams().opening_threshold_counts)
+    tuner = _tuner(threshold=default)  # 275: off a 0, 10, 20, ... grid
+    s = tuner.threshold
+    assert (s.value - s.min) % s.step == 0 and (s.max - s.min) % s.step == 0
+    assert (s.min, s.max, s.step) == (5, 595, 10)
+    robot, live = _live()
+    with robot:
+        for slider in (live.threshold, live.too_close, live.too_far):
+            assert (slider.value - slider.min) % slider.step == 0, slider.description
+        assert (live.threshold.min, live.threshold.value) == (25, default)
+    assert (grid_slider(100, 0, 600, 10).min, grid_slider(100, 0, 600, 10).max) == (0, 600)
+    with pytest.raises(ValueError, match="outside"):
+        grid_slider(700, 0, 600, 10)
+    with pytest.raises(ValueError, match="step"):
+        grid_slider(5, 0, 600, 0)
+
+
+def test_a_closed_robot_is_reported_and_can_be_reopened_with_the_same_settings():
+    from bard_lab import lesson
+    from bard_lab.errors import RobotClosedError
+    from bard_lab.widgets import LiveTuner
+
+    robot = lesson.open_robot("sim", seed=0, start=(101, "cw"))
+    live = LiveTuner(robot, side="right")
+    live.drive(1)
+    first_run = list(live.samples)
+    assert live.reopen_button.layout.display == "none" and "bard-live-closed" not in \
+        live.status.value
+    robot.close()  # what the notebook's last cell does
+    live.next_button.click()  # used to raise RobotClosedError into the log console only
+    assert "bard-live-closed" in live.status.value
+    assert "Reopen robot" in live.status.value
+    assert live.reopen_button.layout.display == "" and live.next_button.disabled
+    with pytest.raises(RobotClosedError, match="Reopen robot"):
+        live.drive(1)
+    live.reopen_button.click()
+    try:
+        assert live.robot is not robot and not live.robot.closed
+        assert (live.robot.seed, live.stretches, live.samples) == (0, 0, [])
+        assert live.reopen_button.layout.display == "none" and not live.next_button.disabled
+        live.drive(1)  # the same seeded start: the same first stretch
+        assert live.samples == first_run
+    finally:
+        live.robot.close()
+
+
+def test_a_closed_robot_without_a_recipe_says_how_to_go_on():
+    robot, live = _live()
+    robot.close()
+    live.next_button.click()
+    assert "make a new LiveTuner" in live.status.value
+    assert live.reopen_button.layout.display == "none"
+    with pytest.raises(RuntimeError, match="does not know how the robot was opened"):
+        live.reopen()
