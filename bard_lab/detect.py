@@ -21,6 +21,8 @@ The definition (the array form :func:`detect_openings` and the streaming form
 Scoring: a detection is *right* when it lies within ``tolerance_mm`` of travel of the start of
 a true opening (a door or a corner), each true opening matching at most one detection.
 Detections elsewhere (drift, noise) are false positives; unmatched true openings are misses.
+A score with nothing to count is undefined and is ``None`` (not a number): precision with no
+detections, recall with no true openings, F1 with neither (see :class:`OpeningScore`).
 
 Example:
     >>> detect_openings([400, 410, 395, 40, 0, 5, 380, 390, 20], threshold=100)
@@ -50,6 +52,7 @@ __all__ = [
     "SweepRow",
     "best_threshold",
     "detect_openings",
+    "format_score",
     "match_openings",
     "opening_starts",
     "score_openings",
@@ -255,11 +258,26 @@ def opening_starts(
 
 # ---- scoring ---------------------------------------------------------------------------------
 class OpeningScore(NamedTuple):
-    """Precision, recall and F1 of a set of detections (each 0..1)."""
+    """Precision, recall and F1 of a set of detections (each 0..1, or None if undefined).
 
-    precision: float
-    recall: float
-    f1: float
+    - ``precision`` = right / detections: None when nothing was detected;
+    - ``recall`` = right / true openings: None when there were no true openings;
+    - ``f1``, their harmonic mean: 0.0 when either is 0 (a detection with no opening to
+      find, or an opening and no detection), None only with no detections and no openings.
+
+    None, not ``nan``: an undefined score must not be averaged or compared as if it were a
+    number (``nan`` would pass silently through ``max`` and sums); show it as "–".
+
+    Example:
+        >>> _score(tp=0, fp=0, fn=0)
+        OpeningScore(precision=None, recall=None, f1=None)
+        >>> _score(tp=0, fp=2, fn=0)
+        OpeningScore(precision=0.0, recall=None, f1=0.0)
+    """
+
+    precision: float | None
+    recall: float | None
+    f1: float | None
 
 
 @dataclass(frozen=True)
@@ -276,15 +294,31 @@ class MatchResult:
 
     @property
     def score(self) -> OpeningScore:
-        """Precision (1.0 with no detections), recall (1.0 with no truth) and their F1."""
+        """Precision, recall and F1 (:class:`OpeningScore`; None where undefined)."""
         return _score(len(self.matches), len(self.false_positives), len(self.missed))
 
 
 def _score(tp: int, fp: int, fn: int) -> OpeningScore:
-    precision = tp / (tp + fp) if tp + fp else 1.0
-    recall = tp / (tp + fn) if tp + fn else 1.0
-    f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
+    precision = tp / (tp + fp) if tp + fp else None
+    recall = tp / (tp + fn) if tp + fn else None
+    if precision is not None and recall is not None:
+        f1: float | None = (2 * precision * recall / (precision + recall)
+                            if precision + recall else 0.0)
+    elif precision is None and recall is None:
+        f1 = None  # nothing detected and nothing to detect
+    else:
+        f1 = 0.0  # the defined one is 0 (no right detection): F1 = 2tp / (2tp + fp + fn) = 0
     return OpeningScore(precision, recall, f1)
+
+
+def format_score(value: float | None, digits: int = 3) -> str:
+    """A score for display: ``digits`` decimals, or "–" when it is undefined (None).
+
+    Example:
+        >>> format_score(0.5), format_score(None), format_score(2 / 3, 2)
+        ('0.500', '–', '0.67')
+    """
+    return "–" if value is None else f"{value:.{digits}f}"
 
 
 def _positions(
@@ -362,13 +396,16 @@ def score_openings(
     Both are positions in mm of travel along the run, or sample indices when ``distance_mm``
     (distance travelled at each sample, mm) is given; see :func:`match_openings`.
     A detection more than ``tolerance_mm`` from every unmatched true opening is a false
-    positive. Precision is 1.0 with no detections, recall 1.0 with no true openings, and F1 is
-    0.0 when both precision and recall are 0.
+    positive. An undefined score is None: precision with no detections, recall with no true
+    openings, F1 with neither; F1 is 0.0 when there are detections or openings but no match
+    (see :class:`OpeningScore`).
 
     Example:
         >>> score_openings([3, 40], truth=[2, 41, 90], tolerance_mm=10,
         ...                distance_mm=[float(5 * i) for i in range(100)])
         OpeningScore(precision=1.0, recall=0.6666666666666666, f1=0.8)
+        >>> score_openings([], truth=[], tolerance_mm=10)
+        OpeningScore(precision=None, recall=None, f1=None)
     """
     return match_openings(detected, truth, tolerance_mm, distance_mm).score
 
@@ -395,12 +432,13 @@ class LabelledRun:
 
 @dataclass(frozen=True)
 class SweepRow:
-    """Pooled score of one threshold over every run of a sweep."""
+    """Pooled score of one threshold over every run of a sweep (a score is None where it is
+    undefined, as in :class:`OpeningScore`: precision at a threshold that detects nothing)."""
 
     threshold: float
-    precision: float
-    recall: float
-    f1: float
+    precision: float | None
+    recall: float | None
+    f1: float | None
     true_positives: int
     false_positives: int
     missed: int
@@ -441,6 +479,10 @@ def best_threshold(rows: Sequence[SweepRow]) -> float:
     """The threshold to use from a sweep: the middle of the longest run of consecutive rows
     (in threshold order) that share the best F1, so the choice sits away from both edges.
 
+    Rows whose F1 is undefined (None) are not candidates. ValueError if no row has an F1:
+    runs with no true opening cannot choose a threshold by F1 (take the lowest threshold with
+    no false positive instead).
+
     Example:
         >>> rows = [SweepRow(t, 1, 1, f, 0, 0, 0) for t, f in [(10, .5), (20, 1), (30, 1),
         ...         (40, 1), (50, .9)]]
@@ -450,7 +492,11 @@ def best_threshold(rows: Sequence[SweepRow]) -> float:
     if not rows:
         raise ValueError("best_threshold needs at least one sweep row")
     ordered = sorted(rows, key=lambda r: r.threshold)
-    top = max(r.f1 for r in ordered)
+    scored = [r.f1 for r in ordered if r.f1 is not None]
+    if not scored:
+        raise ValueError("no sweep row has an F1 (no true openings and no detections): F1 "
+                         "cannot choose a threshold for these runs")
+    top = max(scored)
     best: tuple[int, int] = (0, -1)
     start = None
     for i, row in enumerate([*ordered, None]):

@@ -313,17 +313,40 @@ def plot_calibration(gap_mm: Sequence[float], readings: Any, *, sensors: Iterabl
     return ax
 
 
+def _undefined_gaps(values: Sequence[float | None]) -> list[float]:
+    return [np.nan if v is None else float(v) for v in values]
+
+
 def plot_sweep(rows: Sequence[detect.SweepRow], ax: Axes | None = None) -> Axes:
     """Precision, recall and F1 against the threshold, from
-    :func:`bard_lab.detect.sweep_thresholds`; the best threshold is marked."""
+    :func:`bard_lab.detect.sweep_thresholds`; the best threshold is marked.
+
+    An undefined score (None: precision where nothing is detected, recall with no true
+    opening) is a gap in its line, and its legend entry says where with "–".
+
+    Example:
+        >>> import matplotlib
+        >>> matplotlib.use("Agg")
+        >>> run = detect.LabelledRun([300, 290, 100, 300], [0, 5, 10, 15], [2])
+        >>> ax = plot_sweep(detect.sweep_thresholds([run], [10, 100, 300], 3))
+        >>> ax.get_legend_handles_labels()[1][:2]
+        ['precision (– at 300: nothing detected)', 'recall']
+    """
     if not rows:
         raise ValueError("plot_sweep needs at least one sweep row")
     ordered = sorted(rows, key=lambda r: r.threshold)
     t = [r.threshold for r in ordered]
     ax = _axes(ax, figsize=(6, 3.5))
-    ax.plot(t, [r.precision for r in ordered], label="precision")
-    ax.plot(t, [r.recall for r in ordered], label="recall")
-    ax.plot(t, [r.f1 for r in ordered], lw=2, label="F1")
+    for name, why, width in (("precision", "nothing detected", 1.5),
+                             ("recall", "no true opening", 1.5), ("F1", "neither", 2.0)):
+        values = [getattr(r, name.lower()) for r in ordered]
+        missing = [r.threshold for r, v in zip(ordered, values, strict=True) if v is None]
+        label = name
+        if missing:
+            where = (f"{missing[0]:g}" if len(missing) == 1
+                     else f"{missing[0]:g}..{missing[-1]:g}")
+            label = f"{name} (– at {where}: {why})"
+        ax.plot(t, _undefined_gaps(values), lw=width, label=label)
     best = detect.best_threshold(ordered)
     ax.axvline(best, color=COLOURS["threshold"], ls="--", lw=1, label=f"chosen {best:g}")
     ax.set_xlabel("threshold (counts)")

@@ -909,7 +909,9 @@ def score_trace(trace: Trace, side: str, threshold: float, tolerance_mm: float,
     so it is a miss whatever the detector (data/README.md's figures count it).
 
     Returns a dict: ``detected`` (count), ``true`` (count), ``matched``, ``precision``,
-    ``recall``, ``f1``, and the sample ``indices`` of the detections.
+    ``recall``, ``f1``, and the sample ``indices`` of the detections. A score is None when it
+    is undefined (:class:`bard_lab.detect.OpeningScore`): precision with no detection, recall
+    with no true opening (a trace of a robot standing still), F1 with neither.
 
     Example: ``score_trace(load_trace("data/follow_right_bard.csv"), "right", 150, 40)["f1"]``.
     """

@@ -172,9 +172,10 @@ class ThresholdTuner(widgets.VBox):
             ("tp", "right", len(r.matches)),
             ("fp", "false alarms", len(r.false_positives)),
             ("missed", "missed", len(r.missed)),
-            ("precision", "precision", f"{s.precision:.3f}"),
-            ("recall", "recall", f"{s.recall:.3f}"),
-            ("f1", "F1", f"{s.f1:.3f}"),
+            # "–" for a score that is undefined (no detections, no true openings)
+            ("precision", "precision", detect.format_score(s.precision)),
+            ("recall", "recall", detect.format_score(s.recall)),
+            ("f1", "F1", detect.format_score(s.f1)),
         ]
         parts = " &nbsp; ".join(
             f"{label}: <b><span id='bard-tuner-{key}'>{html.escape(str(value))}</span></b>"
@@ -201,9 +202,11 @@ class ThresholdTuner(widgets.VBox):
         top.plot(x[wrong], y[wrong], "v", color="tab:red", ms=9, ls="none",
                  label="false alarm")
         top.set_ylabel("counts")
+        score = self.result.score
         top.set_title(f"threshold {self.threshold.value}: precision "
-                      f"{self.result.score.precision:.2f}, recall {self.result.score.recall:.2f},"
-                      f" F1 {self.result.score.f1:.2f}")
+                      f"{detect.format_score(score.precision, 2)}, recall "
+                      f"{detect.format_score(score.recall, 2)}, F1 "
+                      f"{detect.format_score(score.f1, 2)}")
         top.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
         bottom.plot(x, drop, color="tab:purple", lw=1, label="drop since last sample")
         bottom.axhline(self.threshold.value, color="tab:red", ls="--", label="threshold")

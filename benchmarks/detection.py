@@ -31,6 +31,7 @@ from bard_lab.detect import (
     LabelledRun,
     best_threshold,
     detect_openings,
+    format_score,
     match_openings,
     opening_starts,
     sweep_thresholds,
@@ -110,7 +111,8 @@ def main() -> None:
     print(f"{sum(len(r.truth) for r in pick)} true openings; sweep (threshold: P / R / F1):")
     for row in rows:
         mark = " <- picked" if row.threshold == chosen else ""
-        print(f"  {row.threshold:5.0f}: {row.precision:.3f} / {row.recall:.3f} / {row.f1:.3f}"
+        p, r, f = (format_score(v) for v in (row.precision, row.recall, row.f1))
+        print(f"  {row.threshold:5.0f}: {p} / {r} / {f}"
               f"  (tp {row.true_positives}, fp {row.false_positives}, "
               f"missed {row.missed}){mark}")
     print(f"picked threshold {chosen:g} counts (the behaviours' default is {default:g})")
@@ -135,14 +137,15 @@ def main() -> None:
                         c[1] += len(m.false_positives)
                         c[2] += len(m.missed)
             for part, (tp, fp, fn) in counts.items():
-                p, r, f = _prf(tp, fp, fn)
-                print(f"  threshold {thr:g} ({label}) on {world}, {part}: precision {p:.3f}, "
-                      f"recall {r:.3f}, F1 {f:.3f}  (tp {tp}, fp {fp}, missed {fn})")
+                p, r, f = (format_score(v) for v in _prf(tp, fp, fn))
+                print(f"  threshold {thr:g} ({label}) on {world}, {part}: precision {p}, "
+                      f"recall {r}, F1 {f}  (tp {tp}, fp {fp}, missed {fn})")
                 totals[part] = [a + b for a, b in zip(totals[part], (tp, fp, fn), strict=True)]
         for part, (tp, fp, fn) in totals.items():
             f = _prf(tp, fp, fn)[2]
-            verdict = "meets" if f >= 0.98 else "MISSES"
-            print(f"  threshold {thr:g} ({label}) overall, {part}: F1 {f:.3f} -> {verdict} "
+            verdict = "meets" if f is not None and f >= 0.98 else "MISSES"
+            print(f"  threshold {thr:g} ({label}) overall, {part}: F1 {format_score(f)} -> "
+                  f"{verdict} "
                   "the 0.98 target")
     print(f"({time.perf_counter() - t0:.1f} s)")
 
@@ -157,11 +160,13 @@ def _cache(world: str, seed: int, heading: str, seconds: float) -> tuple[Labelle
     return _RUNS[key]
 
 
-def _prf(tp: int, fp: int, fn: int) -> tuple[float, float, float]:
-    p = tp / (tp + fp) if tp + fp else 1.0
-    r = tp / (tp + fn) if tp + fn else 1.0
-    f = 2 * p * r / (p + r) if p + r else 0.0
-    return p, r, f
+def _prf(tp: int, fp: int, fn: int) -> tuple[float | None, float | None, float | None]:
+    """Precision, recall, F1 as bard_lab.detect.OpeningScore defines them (None: undefined)."""
+    p = tp / (tp + fp) if tp + fp else None
+    r = tp / (tp + fn) if tp + fn else None
+    if p is None or r is None:
+        return p, r, (None if p is None and r is None else 0.0)
+    return p, r, (2 * p * r / (p + r) if p + r else 0.0)
 
 
 if __name__ == "__main__":

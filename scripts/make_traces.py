@@ -191,7 +191,9 @@ def table(rows: list[dict[str, Any]]) -> str:
     names = [c for c, _ in COLUMNS]
     lines = ["| " + " | ".join(names) + " |", "|" + "---|" * len(names)]
     for r in rows:
-        lines.append("| " + " | ".join(fmt.format(r[c]) for c, fmt in COLUMNS) + " |")
+        # an undefined score (None: no detections, no true openings) is shown as "–"
+        lines.append("| " + " | ".join("–" if r[c] is None else fmt.format(r[c])
+                                       for c, fmt in COLUMNS) + " |")
     sweeps = [r for r in rows if "gap_min_mm" in r]
     if sweeps:
         gcols = [f"front_at_{g}mm" for g in CALIBRATION_GAPS_MM]

@@ -219,10 +219,27 @@ def test_matching_is_maximal_not_greedy_nearest():
     assert m.matches == [(15.0, 10.0), (22.0, 18.0)]
 
 
-def test_empty_cases():
-    assert score_openings([], [], 10) == OpeningScore(1.0, 1.0, 1.0)
-    assert score_openings([], [50.0], 10) == OpeningScore(1.0, 0.0, 0.0)
-    assert score_openings([50.0], [], 10) == OpeningScore(0.0, 1.0, 0.0)
+def test_empty_cases_give_none_for_an_undefined_score():
+    # nothing to count is not a perfect score: precision with no detections, recall with no
+    # true openings, F1 with neither are None ("–" on screen)
+    assert score_openings([], [], 10) == OpeningScore(None, None, None)
+    assert score_openings([], [50.0], 10) == OpeningScore(None, 0.0, 0.0)
+    assert score_openings([50.0], [], 10) == OpeningScore(0.0, None, 0.0)
+
+
+def test_a_sweep_has_none_where_a_score_is_undefined_and_best_threshold_skips_it():
+    run = LabelledRun([300, 290, 300, 100, 300], [0.0, 5.0, 10.0, 15.0, 20.0], [3])
+    rows = sweep_thresholds([run], [5, 100, 300], tolerance_mm=3)
+    assert [(r.precision, r.recall, r.f1) for r in rows] == [
+        (0.5, 1.0, pytest.approx(2 / 3)), (1.0, 1.0, 1.0), (None, 0.0, 0.0)]
+    assert best_threshold(rows) == 100.0
+    still = LabelledRun([300, 298, 301, 299], [0.0] * 4, [])  # a robot standing still
+    rows = sweep_thresholds([still], [1, 50], tolerance_mm=3)
+    assert [(r.precision, r.recall, r.f1) for r in rows] == [(0.0, None, 0.0),
+                                                             (None, None, None)]
+    none = [r for r in rows if r.f1 is None]
+    with pytest.raises(ValueError, match="no sweep row has an F1"):
+        best_threshold(none)
 
 
 def test_scoring_with_sample_indices():

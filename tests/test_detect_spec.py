@@ -201,9 +201,12 @@ def test_matching_is_one_to_one_within_tolerance_and_as_large_as_possible() -> N
         assert len(m.matches) == _best_matching_size(dets, truths, tol), (dets, truths, tol)
         p, r, f1 = score_openings(dets, truths, tol)
         tp = len(m.matches)
-        assert p == (tp / len(dets) if dets else 1.0)
-        assert r == (tp / len(truths) if truths else 1.0)
-        assert f1 == pytest.approx(2 * p * r / (p + r) if p + r else 0.0)
+        assert p == (tp / len(dets) if dets else None)
+        assert r == (tp / len(truths) if truths else None)
+        if not dets and not truths:
+            assert f1 is None
+        else:  # the harmonic mean; 0 when there are detections or openings but no match
+            assert f1 == pytest.approx(2 * tp / (len(dets) + len(truths)))
 
 
 def test_two_detections_of_one_opening_give_one_hit_and_one_false_positive() -> None:
@@ -245,24 +248,27 @@ def test_drift_alone_scores_zero_precision_once_the_threshold_is_low() -> None:
     distance = [5.0 * i for i in range(15)]
     truth = opening_starts(["wall"] * 15)
     assert truth == []
-    assert score_openings(detect_openings(readings, 50), truth, 40, distance) == (1.0, 1.0, 1.0)
+    # nothing reported: no score is defined (not a perfect one)
+    assert detect_openings(readings, 50) == []
+    assert score_openings([], truth, 40, distance) == (None, None, None)
     low = detect_openings(readings, 30)
-    assert low and score_openings(low, truth, 40, distance) == (0.0, 1.0, 0.0)
+    assert low and score_openings(low, truth, 40, distance) == (0.0, None, 0.0)
 
 
 @pytest.mark.parametrize(
     ("detected", "truth", "expected"),
     [
-        ([], [], (1.0, 1.0, 1.0)),            # nothing there, nothing reported: perfect
-        ([], [10.0, 90.0], (1.0, 0.0, 0.0)),  # no detections: precision vacuous, recall 0
-        ([10.0], [], (0.0, 1.0, 0.0)),        # no true openings: every detection is wrong
-        ([10.0], [90.0], (0.0, 0.0, 0.0)),    # both zero: F1 0, not a division by zero
+        ([], [], (None, None, None)),          # nothing there, nothing reported: undefined
+        ([], [10.0, 90.0], (None, 0.0, 0.0)),  # no detections: precision undefined, recall 0
+        ([10.0], [], (0.0, None, 0.0)),        # no true openings: every detection is wrong
+        ([10.0], [90.0], (0.0, 0.0, 0.0)),     # both zero: F1 0, not a division by zero
     ],
 )
 def test_score_edge_cases(detected, truth, expected) -> None:
     got = score_openings(detected, truth, tolerance_mm=20)
     assert got == expected
-    assert all(math.isfinite(v) for v in got)
+    # an undefined score is None, never nan or inf
+    assert all(v is None or math.isfinite(v) for v in got)
 
 
 @pytest.mark.parametrize(

@@ -133,6 +133,16 @@ def test_trace_figure_and_sweep_and_calibration() -> None:
     sweep = detect.sweep_thresholds([run], [10, 100, 300], 5)
     ax = plot_sweep(sweep)
     assert _line(ax, "F1").get_ydata().tolist() == [r.f1 for r in sweep]
+
+
+def test_an_undefined_sweep_score_is_a_gap_named_in_the_legend() -> None:
+    run = detect.LabelledRun([300, 290, 300, 100, 300], [0.0, 5.0, 10.0, 15.0, 20.0], [3])
+    sweep = detect.sweep_thresholds([run], [5, 100, 300, 400], 3)  # nothing detected >= 300
+    ax = plot_sweep(sweep)
+    line = _line(ax, "precision (– at 300..400: nothing detected)")
+    y = line.get_ydata()
+    assert y[:2].tolist() == [0.5, 1.0] and np.isnan(y[2:]).all()  # a gap, not 1.0
+    assert _line(ax, "recall").get_ydata().tolist() == [1.0, 1.0, 0.0, 0.0]
     cal = plot_calibration([5, 10, 20], np.array([[900, 880], [600, 610], [200, 190]]),
                            sensors=[2, 3])
     assert [ln.get_label() for ln in cal.get_lines()] == ["2: front-left", "3: front-right"]

@@ -492,7 +492,10 @@ def test_shipped_trace_loads_and_matches_readme(spec) -> None:
     assert got["true"] == pytest.approx(int(row["true"]), abs=1)
     assert got["detected"] == pytest.approx(int(row["detected"]), rel=0.15, abs=1)
     for key in ("precision", "recall", "f1"):
-        assert got[key] == pytest.approx(float(row[key]), abs=0.1), key
+        if row[key] == "–":  # undefined: no detections and/or no true openings
+            assert got[key] is None, key
+        else:
+            assert got[key] == pytest.approx(float(row[key]), abs=0.1), key
 
 
 def test_shipped_traces_show_what_the_readme_says() -> None:

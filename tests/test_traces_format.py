@@ -264,6 +264,8 @@ def test_recordings_of_no_sample_and_of_one_sample(tmp_path, samples: int) -> No
     assert trace.proximity.shape == (samples, 8) and trace.has_truth
     assert trace.travel_mm().tolist() == [0.0] * samples
     got = score_trace(trace, "right", threshold=100, tolerance_mm=40, skip_initial=True)
-    assert (got["detected"], got["true"], got["f1"]) == (0, 0, 1.0)
+    # nothing detected, nothing to detect: every score is undefined
+    assert (got["detected"], got["true"]) == (0, 0)
+    assert (got["precision"], got["recall"], got["f1"]) == (None, None, None)
     # counted, the door the robot starts beside is the one (unfindable) opening
     assert score_trace(trace, "right", 100, 40)["true"] == samples

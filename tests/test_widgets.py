@@ -58,6 +58,15 @@ def test_trace_choice_switches_the_run():
     assert _shown(tuner, "detections") == "0" and _shown(tuner, "truth") == "0"
 
 
+def test_an_undefined_score_is_shown_as_a_dash():
+    tuner = _tuner(threshold=100)
+    tuner.trace.value = "flat"  # no true openings and no detections: no score is defined
+    assert [_shown(tuner, k) for k in ("precision", "recall", "f1")] == ["–", "–", "–"]
+    tuner.trace.value = "hand"
+    tuner.threshold.value = 500  # nothing detected: precision is undefined, recall is 0
+    assert [_shown(tuner, k) for k in ("precision", "recall", "f1")] == ["–", "0.000", "0.000"]
+
+
 def test_a_students_detector_is_used():
     calls = []
 
