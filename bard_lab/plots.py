@@ -39,7 +39,12 @@ COLOURS = {
     "reading": "tab:blue", "drop": "tab:purple", "threshold": "tab:red",
     "detected": "tab:red", "truth": "tab:green", "wall": "black", "door": "tab:cyan",
     "trajectory": "tab:orange", "marker": "tab:red", "start": "tab:green",
+    "robot": "tab:purple",
 }
+
+#: A marker's text longer than this is written beside its circle, not inside (it would be
+#: clipped by the circle's edge).
+MARKER_TEXT_INSIDE_CHARS = 3
 
 
 #: :func:`plot_openings` names the true openings (door:101, corner:A) when there are at most
@@ -230,15 +235,20 @@ def plot_world(world: Any, x_mm: Sequence[float] | None = None,
                y_mm: Sequence[float] | None = None, *,
                markers: Sequence[Sequence[Any]] | None = None, labels: bool = True,
                marker_label: str | None = None, title: str | None = None,
+               robot: Sequence[float] | None = None, robot_label: str = "robot",
                ax: Axes | None = None) -> Axes:
     """A world seen from above: walls (black), doors (cyan), office numbers and corner names,
-    the trajectory ``x_mm``, ``y_mm`` (orange, start in green) and numbered ``markers``.
+    the trajectory ``x_mm``, ``y_mm`` (orange, start in green), numbered ``markers`` (red)
+    and the ``robot`` (purple).
 
     ``world`` is a :class:`bard_lab.sim.World` (anything with ``walls`` and ``places``; None
     draws no world). ``markers``: (x_mm, y_mm) points, numbered 1, 2, ... in order, or
-    (x_mm, y_mm, text); ``marker_label`` names them in the legend (say "delivery"). This is
-    the one place that draws a world: traces, the mission's :func:`bard_lab.mission.plot_run`
-    and the widgets all use it.
+    (x_mm, y_mm, text) (a text longer than three characters is written beside the circle);
+    ``marker_label`` names them in the legend (say "delivery"). ``robot``: its pose,
+    (x_mm, y_mm) or (x_mm, y_mm, heading_deg), drawn as a purple disc of the Khepera's size
+    (55 mm across) with a white line to where it faces, and ``robot_label`` written beside it
+    and in the legend. This is the one place that draws a world: traces, the mission's
+    :func:`bard_lab.mission.plot_run` and the widgets all use it.
 
     Example:
         >>> import matplotlib
@@ -279,15 +289,42 @@ def plot_world(world: Any, x_mm: Sequence[float] | None = None,
         text = str(m[2]) if len(m) > 2 else str(k)
         ax.plot(float(m[0]), float(m[1]), "o", color=COLOURS["marker"], ms=13, alpha=0.7,
                 label=marker_label if k == 1 else None)
-        ax.annotate(text, (float(m[0]), float(m[1])), ha="center", va="center",
-                    color="white", fontsize=7, fontweight="bold")
+        if len(text) <= MARKER_TEXT_INSIDE_CHARS:
+            ax.annotate(text, (float(m[0]), float(m[1])), ha="center", va="center",
+                        color="white", fontsize=7, fontweight="bold")
+        else:  # too long for the circle: beside it, up and to the right
+            ax.annotate(text, (float(m[0]), float(m[1])), xytext=(8, 6),
+                        textcoords="offset points", color=COLOURS["marker"], fontsize=8,
+                        fontweight="bold")
+    if robot is not None:
+        _draw_robot(ax, robot, robot_label)
     ax.set_aspect("equal")
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     ax.set_title(title if title is not None else f"world {getattr(world, 'name', '')}".strip())
-    if (x_mm is not None and len(x_mm)) or (markers and marker_label):
+    if (x_mm is not None and len(x_mm)) or (markers and marker_label) or robot is not None:
         ax.legend(loc="upper right", fontsize=7)
     return ax
+
+
+def _draw_robot(ax: Axes, pose: Sequence[float], label: str) -> None:
+    from matplotlib.patches import Circle
+
+    values = [float(v) for v in pose]
+    if len(values) not in (2, 3) or not all(np.isfinite(values)):
+        raise ValueError(f"robot must be (x_mm, y_mm) or (x_mm, y_mm, heading_deg) finite "
+                         f"numbers, got {tuple(pose)!r}")
+    x, y = values[0], values[1]
+    r = khepera.RADIUS_MM
+    ax.add_patch(Circle((x, y), r, facecolor=COLOURS["robot"], edgecolor="black", lw=1,
+                        alpha=0.85, zorder=5, label=label))
+    if len(values) == 3:
+        heading = np.radians(values[2])
+        ax.plot([x, x + r * np.cos(heading)], [y, y + r * np.sin(heading)], color="white",
+                lw=2, zorder=6)
+    # beside the disc (never inside it, where it would be clipped), kept inside the axes
+    ax.annotate(label, (x, y - r), xytext=(0, -3), textcoords="offset points", ha="center",
+                va="top", color=COLOURS["robot"], fontsize=9, fontweight="bold", zorder=6)
 
 
 def plot_calibration(gap_mm: Sequence[float], readings: Any, *, sensors: Iterable[int] | None

@@ -148,3 +148,39 @@ def test_an_undefined_sweep_score_is_a_gap_named_in_the_legend() -> None:
     assert [ln.get_label() for ln in cal.get_lines()] == ["2: front-left", "3: front-right"]
     with pytest.raises(ValueError, match="2 sensor indices"):
         plot_calibration([5, 10], np.zeros((2, 3)), sensors=[1, 2])
+
+
+def test_the_robot_is_a_purple_disc_to_scale_with_its_label_beside_it() -> None:
+    from matplotlib.patches import Circle
+
+    from bard_lab import khepera
+
+    world = pytest.importorskip("bard_lab.sim.world").World.load("bard")
+    ax = plot_world(world, robot=(450, 697, 0), title="from above")
+    discs = [p for p in ax.patches if isinstance(p, Circle)]
+    assert len(discs) == 1 and discs[0].get_radius() == khepera.RADIUS_MM
+    assert discs[0].center == (450, 697)
+    assert matplotlib.colors.same_color(discs[0].get_facecolor()[:3], "tab:purple")
+    assert "robot" in ax.get_legend_handles_labels()[1]
+    heading = [ln for ln in ax.get_lines() if ln.get_color() == "white"]
+    assert heading[0].get_xdata().tolist() == [450, 450 + khepera.RADIUS_MM]  # facing east
+    # the label is whole: below the disc, not inside it where its edge would cut it
+    fig = ax.figure
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    label = next(t for t in ax.texts if t.get_text() == "robot")
+    box = label.get_window_extent(renderer)
+    disc = discs[0].get_window_extent(renderer)
+    assert box.y1 <= disc.y0 + 1 and fig.bbox.contains(box.x0, box.y0)
+    assert fig.bbox.contains(box.x1, box.y1)
+    with pytest.raises(ValueError, match="robot must be"):
+        plot_world(world, robot=(1, 2, 3, 4))
+
+
+def test_a_long_marker_text_is_written_beside_its_circle() -> None:
+    world = pytest.importorskip("bard_lab.sim.world").World.load("bard")
+    ax = plot_world(world, markers=[(700, 680, "12"), (800, 680, "start here")])
+    short = next(t for t in ax.texts if t.get_text() == "12")
+    long = next(t for t in ax.texts if t.get_text() == "start here")
+    assert short.get_color() == "white"  # fits inside the circle
+    assert long.get_color() != "white" and long.get_position() != (800, 680)
