@@ -2,8 +2,9 @@
 
 ``check("plan_next", plan_next)`` runs the exercise's named visible tests and a few
 randomised ones, each on fresh copies of its inputs and with a time limit, and shows the
-result (HTML in a notebook, plain text elsewhere): each test's name, pass or fail, and for a
-failure the situation, what was expected, what came back and which rule applies. A failing
+result (HTML in a notebook, plain text elsewhere): a one-line summary, then the failed tests,
+then the passed ones; for a failure the situation, what was expected, what came back and
+which rule applies. Long lines wrap between words, never inside one. A failing
 randomised test is shrunk to a minimal counterexample. A function that still raises its
 ``NotDoneYet`` stub is reported as not done yet; one that changes its arguments is told so.
 It never says "all tests passed": the hidden tests run when the work is graded.
@@ -31,6 +32,7 @@ from __future__ import annotations
 import ctypes
 import html
 import pickle
+import textwrap
 import threading
 import time
 from collections.abc import Callable
@@ -47,6 +49,12 @@ from .worker import describe, same
 TIME_LIMIT_S = 1.0
 SHRINK_S = 3.0  # at most this long shrinking one failure
 HIDDEN_NOTE = "visible tests passed; hidden tests run when graded"
+#: The plain-text report wraps its lines to this width, between words only.
+TEXT_WIDTH = 100
+_DETAIL_INDENT = " " * 9
+# JupyterLab's output area breaks words anywhere (word-break: break-all); the report's blocks
+# wrap only between words, and a word wider than the output scrolls instead of being split.
+_NO_SPLIT = "white-space:pre-wrap;word-break:normal;overflow-wrap:normal;overflow-x:auto"
 
 
 class TimeLimitExceeded(BaseException):
@@ -118,7 +126,15 @@ class CheckReport:
         return [t for t in self.lines if not t.verdict.passed]
 
     @property
+    def passed(self) -> list[TestLine]:
+        return [t for t in self.lines if t.verdict.passed]
+
+    @property
     def summary(self) -> str:
+        """One line: how many visible tests failed, or that they all passed."""
+        return " ".join(self._summary().split())
+
+    def _summary(self) -> str:
         if self.not_done:
             return f"{self.exercise}: not done yet (it still raises its 'not done yet' stub)."
         if self.stopped:
@@ -129,12 +145,14 @@ class CheckReport:
         return f"{self.exercise}: {bad} of {len(self.lines)} visible tests failed."
 
     def text(self) -> str:
+        """The summary line, then the failed tests with their details, then the passed ones;
+        lines wrapped to :data:`TEXT_WIDTH` between words (a word is never split)."""
         out = [self.summary]
-        for t in self.lines:
-            mark = _mark(t.verdict)
-            out.append(f"  [{mark}] {t.name}")
+        for t in [*self.failed, *self.passed]:
+            out += _wrap(f"  [{_mark(t.verdict)}] {t.name}", "         ")
             if not t.verdict.passed and t.verdict.message:
-                out += ["         " + x for x in t.verdict.message.splitlines()]
+                for x in t.verdict.message.splitlines():
+                    out += _wrap(_DETAIL_INDENT + x)
         return "\n".join(out)
 
     def __str__(self) -> str:
@@ -142,21 +160,33 @@ class CheckReport:
 
     def _repr_html_(self) -> str:
         rows = []
-        for t in self.lines:
+        for t in [*self.failed, *self.passed]:
             ok = t.verdict.passed
             colour = "#1a7f37" if ok else (
                 "#9a6700" if t.verdict.status == "not_done" else "#cf222e")
             detail = "" if ok else (
-                f"<pre style='white-space:pre-wrap;margin:2px 0 6px 0'>"
+                f"<pre style='{_NO_SPLIT};margin:2px 0 6px 0'>"
                 f"{html.escape(t.verdict.message)}</pre>")
             rows.append(f"<tr><td style='color:{colour};font-weight:bold;vertical-align:top'>"
-                        f"{_mark(t.verdict)}</td><td style='text-align:left'>"
+                        f"{_mark(t.verdict)}</td><td style='text-align:left;{_NO_SPLIT}'>"
                         f"{html.escape(t.name)}{detail}</td></tr>")
-        return (f"<div class='bard-lab-check'><p><b>{html.escape(self.summary)}</b></p>"
+        return (f"<div class='bard-lab-check' style='word-break:normal;overflow-wrap:normal'>"
+                f"<p><b>{html.escape(self.summary)}</b></p>"
                 f"<table>{''.join(rows)}</table></div>")
 
     def _repr_mimebundle_(self, include: Any = None, exclude: Any = None) -> dict[str, str]:
         return {"text/plain": self.text(), "text/html": self._repr_html_()}
+
+
+def _wrap(line: str, indent: str | None = None) -> list[str]:
+    """``line`` wrapped to TEXT_WIDTH between words; continuation lines get ``indent``
+    (default: the line's own indent plus two spaces). A word longer than a line stays whole."""
+    if len(line) <= TEXT_WIDTH:
+        return [line]
+    own = line[: len(line) - len(line.lstrip(" "))]
+    return textwrap.wrap(line, TEXT_WIDTH, initial_indent="", subsequent_indent=(
+        own + "  " if indent is None else indent), break_long_words=False,
+        break_on_hyphens=False, drop_whitespace=True) or [line]
 
 
 def check_report(name: str, fn: Callable[..., Any], time_limit_s: float = TIME_LIMIT_S,
