@@ -5,8 +5,9 @@
   against true openings) and the counts and scores (precision, recall, F1) follow the slider.
 - :class:`LiveTuner`: the same idea on a running robot (simulated or serial): sliders for the
   detector threshold and the wall-following limits, applied while the robot drives.
-- :class:`ReplayViewer`: a scrubbable replay of a recorded run (a mission, say): a slider and a
-  play button move the robot along its path, with the event log up to that moment.
+- :class:`ReplayViewer`: a scrubbable replay of a recorded run (a mission, say): a slider (in
+  seconds of the mission's time) and a play button move the robot along its path, with the
+  event log up to that moment.
 
 Each tool is a widget box: the last expression of a cell displays it. The counts and scores
 are in an ``HTML`` widget with fixed element ids (``bard-tuner-detections``,
@@ -24,8 +25,10 @@ Example:
 
 from __future__ import annotations
 
+import bisect
 import html
 import io
+import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -467,9 +470,28 @@ class LiveTuner(widgets.VBox):
         self.image.value = _fig_png(fig)
 
 
+def _round_step(at_least_s: float) -> float:
+    """The smallest of 0.1, 0.2, 0.5, 1, 2, 5, 10, 20, ... that is >= ``at_least_s``.
+
+    Example:
+        >>> _round_step(1.95), _round_step(0.01), _round_step(30)
+        (2.0, 0.1, 50.0)
+    """
+    decade = 0.1
+    while True:
+        for m in (1, 2, 5):
+            if m * decade >= at_least_s - 1e-12:
+                return round(m * decade, 6)
+        decade *= 10
+
+
 class ReplayViewer(widgets.VBox):
     """A scrubbable replay of a mission: move the slider (or press play) to move the robot
     along its recorded path; the event log up to that moment is shown beside it.
+
+    The slider ``time`` is in seconds of the mission's time (the events' clock, 0 at the
+    start), in about ``frames`` steps, and its readout says so ("12.3 s"); the picture shows
+    the last recorded position at or before that time (:attr:`sample`).
 
     ``log`` is a :class:`bard_lab.mission.MissionLog` with a trajectory (simulator runs), or
     anything with ``events``, ``trajectory_mm`` (``(t_s, x_mm, y_mm)`` triples) and ``world``.
@@ -503,22 +525,51 @@ class ReplayViewer(widgets.VBox):
         #: the trajectory time (robot clock) of the mission's t_s = 0
         self.origin_s = float(t0_s)
         self.width_in = width_in
-        last = len(trajectory) - 1
-        step = max(1, last // max(1, frames))
-        self.time = widgets.IntSlider(value=last, min=0, max=last, step=step,
-                                      description="sample", continuous_update=False,
-                                      layout=widgets.Layout(width="500px"))
-        self.play = widgets.Play(value=last, min=0, max=last, step=step, interval=150,
+        if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
+            raise ValueError(f"frames must be a whole number >= 1, got {frames!r}")
+        #: mission time (s) of each trajectory point, in order
+        self.times_s = [float(p[0]) - self.origin_s for p in trajectory]
+        first_s, span_s = self.times_s[0], self.times_s[-1] - self.times_s[0]
+        # a round step (0.1, 0.2, 0.5, 1, 2, 5, 10 ... s) giving at most about `frames` steps,
+        # and a whole number of them to the end
+        step_s = _round_step(span_s / frames)
+        steps = max(1, math.ceil(span_s / step_s - 1e-9))
+        self.step_s = step_s
+        self.time = widgets.FloatSlider(
+            value=round(first_s + steps * step_s, 6), min=round(first_s, 6),
+            max=round(first_s + steps * step_s, 6), step=step_s, description="time",
+            readout=False, continuous_update=False, layout=widgets.Layout(width="460px"))
+        self.readout = widgets.HTML()
+        # the play button counts steps of the slider (Play takes whole numbers only)
+        self.play = widgets.Play(value=steps, min=0, max=steps, step=1, interval=150,
                                  description="replay")
-        widgets.jslink((self.play, "value"), (self.time, "value"))
+        self._syncing = False
+        self.play.observe(self._played, names="value")
         self.image = widgets.Image(format="png")
         self.image.add_class("bard-replay-plot")
         self.events = widgets.HTML(layout=widgets.Layout(width="380px"))
-        self.time.observe(lambda _: self.update(), names="value")
-        super().__init__([widgets.HBox([self.play, self.time]),
+        self.time.observe(self._moved, names="value")
+        super().__init__([widgets.HBox([self.play, self.time, self.readout]),
                           widgets.HBox([self.image, self.events])])
         self.add_class("bard-replay")
         self.update()
+
+    def _played(self, change: Any) -> None:
+        if not self._syncing:
+            self.time.value = round(self.time.min + change["new"] * self.step_s, 6)
+
+    def _moved(self, change: Any) -> None:
+        self._syncing = True
+        try:
+            self.play.value = round((change["new"] - self.time.min) / self.step_s)
+        finally:
+            self._syncing = False
+        self.update()
+
+    @property
+    def sample(self) -> int:
+        """The trajectory point shown: the last one at or before the slider's time."""
+        return max(0, bisect.bisect_right(self.times_s, self.time.value + 1e-9) - 1)
 
     def mission_t_s(self, sample: int) -> float:
         """The mission time (the events' clock) of trajectory point ``sample``."""
@@ -528,29 +579,32 @@ class ReplayViewer(widgets.VBox):
         """The events in the log beside the plot: those before the next recorded position
         (so the first sample shows the start and the plan, and the last one every line,
         "done" included)."""
-        i = self.time.value
+        i = self.sample
         if i >= len(self.trajectory) - 1:
             return list(self.mission_log.events)
         until_s = self.mission_t_s(i + 1)
         return [e for e in self.mission_log.events if e.t_s < until_s]
 
     def update(self) -> None:
-        """Redraw for the slider's sample."""
+        """Redraw for the slider's time."""
         from .plots import plot_world
 
-        i = self.time.value
+        i = self.sample
         _, x, y = self.trajectory[i][:3]
         t_s = self.mission_t_s(i)
+        self.readout.value = (f"<span id='bard-replay-time'>{self.time.value:.1f} s</span>"
+                              f" of {self.time.max:.1f} s")
         xs = [p[1] for p in self.trajectory[: i + 1]]
         ys = [p[2] for p in self.trajectory[: i + 1]]
         done = self.shown_events()
         delivered = [e for e in done if e.kind == "deliver" and e.xy_mm is not None]
         fig, ax = _figure(self.width_in, self.width_in * 0.85)
         plot_world(self.mission_log.world, xs, ys, markers=[e.xy_mm[:2] for e in delivered],
-                   title=f"t = {t_s:.1f} s: {len(delivered)} deliveries", ax=ax)
-        ax.plot([x], [y], "o", color="tab:purple", ms=10, label="robot")
+                   title=f"t = {t_s:.1f} s: {len(delivered)} deliveries", robot=(x, y), ax=ax)
         fig.tight_layout()
         self.image.value = _fig_png(fig)
         lines = [html.escape(str(e)) for e in done[-14:]]
-        self.events.value = ("<pre id='bard-replay-log' style='font-size:11px'>"
-                             + "\n".join(lines) + "</pre>")
+        # wrapped between words only (the notebook's CSS would break words anywhere)
+        self.events.value = ("<pre id='bard-replay-log' style='font-size:11px;"
+                             "white-space:pre-wrap;word-break:normal;overflow-wrap:normal;"
+                             "overflow-x:auto'>" + "\n".join(lines) + "</pre>")

@@ -188,9 +188,25 @@ def test_replay_viewer_scrubs_through_a_run():
     viewer = ReplayViewer(log, frames=10)
     assert "all mail delivered" in viewer.events.value  # starts at the end of the run
     end_png = viewer.image.value
-    viewer.time.value = 4  # t = 2 s: before the delivery
+    # the slider is in seconds of mission time, not samples: 0 .. 19.5 s in steps of 2 s
+    assert (viewer.time.min, viewer.time.step) == (0.0, 2.0)
+    assert viewer.time.max == 20.0 and viewer.sample == 39
+    assert "id='bard-replay-time'>20.0 s<" in viewer.readout.value
+    viewer.time.value = 2.0  # before the delivery at 5 s
+    assert viewer.sample == 4 and "id='bard-replay-time'>2.0 s<" in viewer.readout.value
     assert "start" in viewer.events.value and "1 message" not in viewer.events.value
     assert viewer.image.value != end_png
+    viewer.time.value = 5.2  # between two recorded points: the one before is shown
+    assert viewer.sample == 10 and "1 message" in viewer.events.value
+    viewer.play.value = 4  # the play button counts slider steps
+    assert viewer.time.value == 8.0 and viewer.sample == 16
+    viewer.time.value = 10.0
+    assert viewer.play.value == 5  # and follows the slider
+    # the log wraps between words only
+    assert "word-break:normal" in viewer.events.value
+    assert "white-space:pre-wrap" in viewer.events.value
+    with pytest.raises(ValueError, match="frames"):
+        ReplayViewer(log, frames=0)
     with pytest.raises(ValueError, match="no trajectory"):
         ReplayViewer(SimpleNamespace(events=events, trajectory_mm=[], world=None))
 
@@ -208,13 +224,13 @@ def test_replay_viewer_aligns_the_clocks_of_a_mission_run_after_a_wait():
     viewer = ReplayViewer(log, frames=20)
     assert viewer.origin_s == pytest.approx(30.0, abs=0.1)
     assert "all mail delivered" in viewer.events.value
-    viewer.time.value = 0
+    viewer.time.value = viewer.time.min
+    assert viewer.time.min == pytest.approx(log.events[0].t_s, abs=1e-6)
     assert [e.kind for e in viewer.shown_events()] == ["start", "plan"]
     assert "message for 102" not in viewer.events.value
     # half-way between passing corner A and reaching door 102: A is in the log, 102 not yet
     passed_a, passed_102 = (e.t_s for e in log.of_kind("pass"))
-    halfway = log.trajectory_mm[0][0] + (passed_a + passed_102) / 2
-    viewer.time.value = next(i for i, p in enumerate(log.trajectory_mm) if p[0] >= halfway)
+    viewer.time.value = (passed_a + passed_102) / 2  # mission seconds, the events' clock
     assert [e.place for e in viewer.shown_events() if e.kind == "pass"] == ["A"]
     assert "corner A" in viewer.events.value and "office 102" not in viewer.events.value
     # an explicit origin wins
