@@ -450,7 +450,7 @@ class TraceWriter:
         self.closed = False
         header = {"robot": None, **meta}
         header.setdefault("started_utc",
-                          _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"))
+                          _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
         header.setdefault("versions", library_versions("numpy"))
         header["units"] = {c: UNITS[c] for c in self.columns}
         lines = [f"# {FORMAT_NAME}: {FORMAT_VERSION}"]

@@ -218,7 +218,10 @@ def test_serial_recording_from_the_virtual_khepera(tmp_path: Path) -> None:
     assert trace.meta["robot_version"] == ["0.00", "5.01"]
     assert trace.meta["port"] == server.connect_string and trace.meta["world"] is None
     assert trace.meta["backend"] == "KRobot" and trace.meta["versions"]["pyserial"]
-    assert 0.6 <= trace.t_s[-1] - trace.t_s[0] < 1.5 and len(trace) >= 5
+    # the recording ends at the first row 0.6 s (wall clock) after connecting, so the last row
+    # is at t >= 0.6 s; the first row comes a serial round trip or two after connecting, so
+    # the span from it can be a little under 0.6 s (it was 0.58 s on a loaded machine)
+    assert 0.6 <= trace.t_s[-1] < 1.5 and len(trace) >= 5
     assert (trace.commanded[1:] == 3).all() and trace.wheel_counts[-1].min() > 0
 
 
