@@ -5,8 +5,9 @@
   against true openings) and the counts and scores (precision, recall, F1) follow the slider.
 - :class:`LiveTuner`: the same idea on a running robot (simulated or serial): sliders for the
   detector threshold and the wall-following limits, applied while the robot drives.
-- :class:`ReplayViewer`: a scrubbable replay of a recorded run (a mission, say): a slider and a
-  play button move the robot along its path, with the event log up to that moment.
+- :class:`ReplayViewer`: a scrubbable replay of a recorded run (a mission, say): a slider (in
+  seconds of the mission's time) and a play button move the robot along its path, with the
+  event log up to that moment.
 
 Each tool is a widget box: the last expression of a cell displays it. The counts and scores
 are in an ``HTML`` widget with fixed element ids (``bard-tuner-detections``,
@@ -24,16 +25,18 @@ Example:
 
 from __future__ import annotations
 
+import bisect
 import html
 import io
-from collections.abc import Mapping, Sequence
+import math
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import ipywidgets as widgets
 import numpy as np
 
 from . import detect
-from .errors import BardLabError
+from .errors import BardLabError, RobotClosedError
 
 #: Distance (mm of travel) within which a detection counts as finding a true opening.
 DEFAULT_TOLERANCE_MM = 40.0
@@ -46,6 +49,28 @@ def _figure(width_in: float, height_in: float, rows: int = 1) -> tuple[Any, Any]
     fig = Figure(figsize=(width_in, height_in))
     axes = fig.subplots(rows, 1, sharex=True) if rows > 1 else fig.subplots()
     return fig, axes
+
+
+def grid_slider(value: int, lo: int, hi: int, step: int, **options: Any) -> widgets.IntSlider:
+    """An IntSlider whose steps pass through ``value``, within ``lo..hi``.
+
+    The slider's keys (and drags) move by ``step`` from its ``min``; a value off that grid
+    (275 on a 0, 10, 20, ... slider) could be shown but never returned to. So ``min`` is the
+    lowest value ``>= lo`` on ``value``'s grid, and ``max`` the highest ``<= hi``.
+
+    Example:
+        >>> s = grid_slider(275, 0, 600, 10)
+        >>> (s.min, s.value, s.max, s.step)
+        (5, 275, 595, 10)
+    """
+    value, lo, hi, step = int(value), int(lo), int(hi), int(step)
+    if step < 1:
+        raise ValueError(f"a slider's step must be a whole number >= 1, got {step}")
+    if not lo <= value <= hi:
+        raise ValueError(f"value {value} is outside {lo}..{hi}")
+    first = lo + (value - lo) % step
+    last = first + (hi - first) // step * step
+    return widgets.IntSlider(value=value, min=first, max=last, step=step, **options)
 
 
 def _fig_png(fig: Any) -> bytes:
@@ -61,6 +86,9 @@ class ThresholdTuner(widgets.VBox):
     travelled, true opening starts), e.g. from ``trace.labelled_run("right")``; see
     :meth:`from_traces`. ``detector`` is the function to try (default: the kit's
     :func:`bard_lab.detect.detect_openings`; a student's own works the same way).
+
+    The slider moves in ``step`` counts through ``threshold`` (see :func:`grid_slider`), so
+    its keys can always come back to the starting value.
 
     Attributes: ``threshold`` (IntSlider, counts), ``trace`` (Dropdown), ``scores`` (HTML),
     ``image`` (the plot), ``result`` (the last :class:`bard_lab.detect.MatchResult`),
@@ -86,8 +114,8 @@ class ThresholdTuner(widgets.VBox):
         self.width_in = width_in
         self.renders = 0
         self.trace = widgets.Dropdown(options=list(self.runs), description="trace")
-        self.threshold = widgets.IntSlider(
-            value=int(threshold), min=0, max=int(max_threshold), step=int(step),
+        self.threshold = grid_slider(
+            int(threshold), 0, int(max_threshold), int(step),
             description="threshold", continuous_update=False,
             layout=widgets.Layout(width="420px"))
         self.scores = widgets.HTML()
@@ -147,9 +175,10 @@ class ThresholdTuner(widgets.VBox):
             ("tp", "right", len(r.matches)),
             ("fp", "false alarms", len(r.false_positives)),
             ("missed", "missed", len(r.missed)),
-            ("precision", "precision", f"{s.precision:.3f}"),
-            ("recall", "recall", f"{s.recall:.3f}"),
-            ("f1", "F1", f"{s.f1:.3f}"),
+            # "–" for a score that is undefined (no detections, no true openings)
+            ("precision", "precision", detect.format_score(s.precision)),
+            ("recall", "recall", detect.format_score(s.recall)),
+            ("f1", "F1", detect.format_score(s.f1)),
         ]
         parts = " &nbsp; ".join(
             f"{label}: <b><span id='bard-tuner-{key}'>{html.escape(str(value))}</span></b>"
@@ -176,9 +205,11 @@ class ThresholdTuner(widgets.VBox):
         top.plot(x[wrong], y[wrong], "v", color="tab:red", ms=9, ls="none",
                  label="false alarm")
         top.set_ylabel("counts")
+        score = self.result.score
         top.set_title(f"threshold {self.threshold.value}: precision "
-                      f"{self.result.score.precision:.2f}, recall {self.result.score.recall:.2f},"
-                      f" F1 {self.result.score.f1:.2f}")
+                      f"{detect.format_score(score.precision, 2)}, recall "
+                      f"{detect.format_score(score.recall, 2)}, F1 "
+                      f"{detect.format_score(score.f1, 2)}")
         top.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
         bottom.plot(x, drop, color="tab:purple", lw=1, label="drop since last sample")
         bottom.axhline(self.threshold.value, color="tab:red", ls="--", label="threshold")
@@ -203,6 +234,12 @@ class LiveTuner(widgets.VBox):
     Works on any robot (simulator, virtual or real Khepera); on the simulator the status also
     shows what was really beside the robot and how often it touched a wall.
 
+    If the robot is closed (a later cell ran ``robot.close()``), the status line says so and,
+    when the tuner knows how to open it again, a "Reopen robot" button appears: it connects a
+    new robot with the same settings (:meth:`reopen`) and starts the tuner's run afresh.
+    ``reopen`` is that recipe, a function of no arguments returning a new robot; by default
+    the one :func:`bard_lab.lesson.open_robot` recorded for ``robot``, if it opened it.
+
     Example::
 
         live = LiveTuner(robot, side="right")
@@ -211,19 +248,61 @@ class LiveTuner(widgets.VBox):
     """
 
     def __init__(self, robot: Any, side: str = "right", params: Any = None, *,
-                 stretch_s: float = 30.0, window: int = 400, width_in: float = 9.0) -> None:
+                 stretch_s: float = 30.0, window: int = 400, width_in: float = 9.0,
+                 reopen: Callable[[], Any] | None = None) -> None:
+        from . import lesson
         from .behaviors import WallFollowParams
 
         if side not in ("left", "right"):
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
         if stretch_s <= 0:
             raise ValueError(f"stretch_s must be positive, got {stretch_s}")
+        if reopen is not None and not callable(reopen):
+            raise TypeError(f"reopen must be a function returning a new robot, got {reopen!r}")
         self.robot = robot
+        self.reopener = reopen if reopen is not None else lesson.reopener(robot)
         self.side = side
         self.params = params if params is not None else WallFollowParams()
         self.stretch_s = float(stretch_s)
         self.window = int(window)
         self.width_in = width_in
+        self._start_run()
+        p = self.params
+        # each slider's steps pass through its starting value (275 by default), so the keys
+        # can always come back to it
+        self.threshold = grid_slider(
+            round(p.opening_threshold_counts), 20, 800, 10,
+            description="opening", continuous_update=False)
+        self.too_close = grid_slider(
+            int(p.too_close_counts), 100, 1000, 10,
+            description="too close", continuous_update=False)
+        self.too_far = grid_slider(
+            int(p.too_far_counts), 20, 900, 10,
+            description="too far", continuous_update=False)
+        self.next_button = widgets.Button(description="Next place", icon="step-forward")
+        self.play = widgets.Play(interval=300, min=0, max=10**6, step=1, description="drive")
+        # shown only while the robot is closed and the tuner knows how to open it again
+        self.reopen_button = widgets.Button(description="Reopen robot", icon="plug",
+                                            button_style="warning",
+                                            layout=widgets.Layout(display="none"))
+        self.reopen_button.add_class("bard-live-reopen")
+        self.status = widgets.HTML()
+        self.image = widgets.Image(format="png")
+        self.image.add_class("bard-live-plot")
+        self.next_button.on_click(self._next_clicked)
+        self.reopen_button.on_click(lambda _: self.reopen())
+        self.play.observe(self._tick, names="value")
+        self.too_close.observe(self._limits_changed, names="value")
+        self.too_far.observe(self._limits_changed, names="value")
+        super().__init__([
+            widgets.HBox([self.threshold, self.too_close, self.too_far]),
+            widgets.HBox([self.next_button, self.play, self.reopen_button]), self.status,
+            self.image])
+        self.add_class("bard-live")
+        self._redraw()
+
+    def _start_run(self) -> None:
+        """Forget the run so far (a new robot starts a new one)."""
         self.samples: list[Any] = []
         self.places: list[tuple[str, float]] = []  # (kind, odometer mm)
         self.detections: list[int] = []  # indices into samples
@@ -232,30 +311,33 @@ class LiveTuner(widgets.VBox):
         self.odometer_mm = 0.0
         self.last_reason = ""
         self.problem = ""  # what stopped the last stretch, if it failed
-        p = self.params
-        self.threshold = widgets.IntSlider(
-            value=int(p.opening_threshold_counts), min=20, max=800, step=10,
-            description="opening", continuous_update=False)
-        self.too_close = widgets.IntSlider(
-            value=int(p.too_close_counts), min=100, max=1000, step=10,
-            description="too close", continuous_update=False)
-        self.too_far = widgets.IntSlider(
-            value=int(p.too_far_counts), min=20, max=900, step=10,
-            description="too far", continuous_update=False)
-        self.next_button = widgets.Button(description="Next place", icon="step-forward")
-        self.play = widgets.Play(interval=300, min=0, max=10**6, step=1, description="drive")
-        self.status = widgets.HTML()
-        self.image = widgets.Image(format="png")
-        self.image.add_class("bard-live-plot")
-        self.next_button.on_click(lambda _: self.drive(1))
-        self.play.observe(self._tick, names="value")
-        self.too_close.observe(self._limits_changed, names="value")
-        self.too_far.observe(self._limits_changed, names="value")
-        super().__init__([
-            widgets.HBox([self.threshold, self.too_close, self.too_far]),
-            widgets.HBox([self.next_button, self.play]), self.status, self.image])
-        self.add_class("bard-live")
+        self._last_time_s = 0.0
+
+    @property
+    def robot_closed(self) -> bool:
+        """True when the robot has been closed (``robot.close()``): it cannot drive."""
+        return bool(getattr(self.robot, "closed", False))
+
+    def reopen(self) -> Any:
+        """Connect a new robot with the same settings as the closed one, and start afresh
+        (the sliders keep their values). Returns the new robot.
+
+        RuntimeError if the tuner has no recipe for it (the robot was not opened with
+        :func:`bard_lab.lesson.open_robot` and no ``reopen`` was given).
+        """
+        if self.reopener is None:
+            raise RuntimeError("this tuner does not know how the robot was opened: connect a "
+                               "robot again and make a new LiveTuner")
+        self.robot = self.reopener()
+        self._start_run()
         self._redraw()
+        return self.robot
+
+    def _next_clicked(self, _button: Any) -> None:
+        try:
+            self.drive(1)
+        except RobotClosedError:
+            pass  # the status line says so, with the way out
 
     def _limits_changed(self, change: Any) -> None:
         # keep the band the right way round (too far below too close): the slider just moved
@@ -277,16 +359,26 @@ class LiveTuner(widgets.VBox):
     def _tick(self, change: Any) -> None:
         try:
             self.drive(1)
+        except RobotClosedError:
+            self.play.playing = False  # the status line says so
         except Exception:
             self.play.playing = False
             raise
 
     def drive(self, places: int = 1) -> None:
-        """Drive on round the block until ``places`` more doors/corners have been met."""
+        """Drive on round the block until ``places`` more doors/corners have been met.
+
+        RobotClosedError (after the status line has said so) if the robot is closed.
+        """
         from .behaviors import follow_block
 
         if isinstance(places, bool) or not isinstance(places, int) or places < 1:
             raise ValueError(f"places must be a whole number >= 1, got {places!r}")
+        if self.robot_closed:
+            self.play.playing = False
+            self._redraw()
+            raise RobotClosedError(f"the robot is closed ({self.robot!r}): "
+                                   + self._closed_advice())
         truth = getattr(self.robot, "truth", None)
 
         def on_step(sample: Any) -> None:
@@ -303,7 +395,8 @@ class LiveTuner(widgets.VBox):
                 self.play.playing = False
                 break
             finally:
-                self.robot.stop()
+                if not self.robot_closed:
+                    self.robot.stop()
             base = self.odometer_mm
             for sample in run.samples:
                 self.samples.append(sample)
@@ -321,21 +414,36 @@ class LiveTuner(widgets.VBox):
                 break
         self._redraw()
 
+    def _closed_advice(self) -> str:
+        if self.reopener is not None:
+            return "press Reopen robot (or call .reopen()) to connect it again"
+        return "connect a robot again and make a new LiveTuner"
+
     def _redraw(self) -> None:
         from .khepera import LEFT_SIDE, RIGHT_SIDE
 
         sensor = RIGHT_SIDE if self.side == "right" else LEFT_SIDE
         kinds = ", ".join(k for k, _ in self.places[-6:]) or "none yet"
+        closed = self.robot_closed
         beside = ""
-        if hasattr(self.robot, "truth"):
+        if hasattr(self.robot, "truth") and not closed:
             t = self.robot.truth()
             beside = (f" &nbsp; really beside it: <span id='bard-live-beside'>"
                       f"{html.escape(getattr(t, self.side))}</span>; wall contacts: "
                       f"<span id='bard-live-contacts'>{self.contacts}</span> steps")
         trouble = (f"<br><b>stopped</b>: <span id='bard-live-problem'>"
                    f"{html.escape(self.problem)}</span>") if self.problem else ""
+        if closed:
+            trouble += (f"<br><b>the robot is closed</b> (a later cell ran robot.close()?): "
+                        f"<span id='bard-live-closed'>{html.escape(self._closed_advice())}"
+                        f"</span>")
+        else:
+            self._last_time_s = float(self.robot.time)
+        self.reopen_button.layout.display = (
+            "" if closed and self.reopener is not None else "none")
+        self.next_button.disabled = closed
         self.status.value = (
-            f"<div id='bard-live-status'>t = {self.robot.time:.1f} s; stretches: "
+            f"<div id='bard-live-status'>t = {self._last_time_s:.1f} s; stretches: "
             f"<span id='bard-live-stretches'>{self.stretches}</span>; places met: "
             f"<span id='bard-live-places'>{len(self.places)}</span> (last: {kinds}); "
             f"openings detected: <span id='bard-live-detections'>{len(self.detections)}"
@@ -362,9 +470,28 @@ class LiveTuner(widgets.VBox):
         self.image.value = _fig_png(fig)
 
 
+def _round_step(at_least_s: float) -> float:
+    """The smallest of 0.1, 0.2, 0.5, 1, 2, 5, 10, 20, ... that is >= ``at_least_s``.
+
+    Example:
+        >>> _round_step(1.95), _round_step(0.01), _round_step(30)
+        (2.0, 0.1, 50.0)
+    """
+    decade = 0.1
+    while True:
+        for m in (1, 2, 5):
+            if m * decade >= at_least_s - 1e-12:
+                return round(m * decade, 6)
+        decade *= 10
+
+
 class ReplayViewer(widgets.VBox):
     """A scrubbable replay of a mission: move the slider (or press play) to move the robot
     along its recorded path; the event log up to that moment is shown beside it.
+
+    The slider ``time`` is in seconds of the mission's time (the events' clock, 0 at the
+    start), in about ``frames`` steps, and its readout says so ("12.3 s"); the picture shows
+    the last recorded position at or before that time (:attr:`sample`).
 
     ``log`` is a :class:`bard_lab.mission.MissionLog` with a trajectory (simulator runs), or
     anything with ``events``, ``trajectory_mm`` (``(t_s, x_mm, y_mm)`` triples) and ``world``.
@@ -398,22 +525,51 @@ class ReplayViewer(widgets.VBox):
         #: the trajectory time (robot clock) of the mission's t_s = 0
         self.origin_s = float(t0_s)
         self.width_in = width_in
-        last = len(trajectory) - 1
-        step = max(1, last // max(1, frames))
-        self.time = widgets.IntSlider(value=last, min=0, max=last, step=step,
-                                      description="sample", continuous_update=False,
-                                      layout=widgets.Layout(width="500px"))
-        self.play = widgets.Play(value=last, min=0, max=last, step=step, interval=150,
+        if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
+            raise ValueError(f"frames must be a whole number >= 1, got {frames!r}")
+        #: mission time (s) of each trajectory point, in order
+        self.times_s = [float(p[0]) - self.origin_s for p in trajectory]
+        first_s, span_s = self.times_s[0], self.times_s[-1] - self.times_s[0]
+        # a round step (0.1, 0.2, 0.5, 1, 2, 5, 10 ... s) giving at most about `frames` steps,
+        # and a whole number of them to the end
+        step_s = _round_step(span_s / frames)
+        steps = max(1, math.ceil(span_s / step_s - 1e-9))
+        self.step_s = step_s
+        self.time = widgets.FloatSlider(
+            value=round(first_s + steps * step_s, 6), min=round(first_s, 6),
+            max=round(first_s + steps * step_s, 6), step=step_s, description="time",
+            readout=False, continuous_update=False, layout=widgets.Layout(width="460px"))
+        self.readout = widgets.HTML()
+        # the play button counts steps of the slider (Play takes whole numbers only)
+        self.play = widgets.Play(value=steps, min=0, max=steps, step=1, interval=150,
                                  description="replay")
-        widgets.jslink((self.play, "value"), (self.time, "value"))
+        self._syncing = False
+        self.play.observe(self._played, names="value")
         self.image = widgets.Image(format="png")
         self.image.add_class("bard-replay-plot")
         self.events = widgets.HTML(layout=widgets.Layout(width="380px"))
-        self.time.observe(lambda _: self.update(), names="value")
-        super().__init__([widgets.HBox([self.play, self.time]),
+        self.time.observe(self._moved, names="value")
+        super().__init__([widgets.HBox([self.play, self.time, self.readout]),
                           widgets.HBox([self.image, self.events])])
         self.add_class("bard-replay")
         self.update()
+
+    def _played(self, change: Any) -> None:
+        if not self._syncing:
+            self.time.value = round(self.time.min + change["new"] * self.step_s, 6)
+
+    def _moved(self, change: Any) -> None:
+        self._syncing = True
+        try:
+            self.play.value = round((change["new"] - self.time.min) / self.step_s)
+        finally:
+            self._syncing = False
+        self.update()
+
+    @property
+    def sample(self) -> int:
+        """The trajectory point shown: the last one at or before the slider's time."""
+        return max(0, bisect.bisect_right(self.times_s, self.time.value + 1e-9) - 1)
 
     def mission_t_s(self, sample: int) -> float:
         """The mission time (the events' clock) of trajectory point ``sample``."""
@@ -423,29 +579,32 @@ class ReplayViewer(widgets.VBox):
         """The events in the log beside the plot: those before the next recorded position
         (so the first sample shows the start and the plan, and the last one every line,
         "done" included)."""
-        i = self.time.value
+        i = self.sample
         if i >= len(self.trajectory) - 1:
             return list(self.mission_log.events)
         until_s = self.mission_t_s(i + 1)
         return [e for e in self.mission_log.events if e.t_s < until_s]
 
     def update(self) -> None:
-        """Redraw for the slider's sample."""
+        """Redraw for the slider's time."""
         from .plots import plot_world
 
-        i = self.time.value
+        i = self.sample
         _, x, y = self.trajectory[i][:3]
         t_s = self.mission_t_s(i)
+        self.readout.value = (f"<span id='bard-replay-time'>{self.time.value:.1f} s</span>"
+                              f" of {self.time.max:.1f} s")
         xs = [p[1] for p in self.trajectory[: i + 1]]
         ys = [p[2] for p in self.trajectory[: i + 1]]
         done = self.shown_events()
         delivered = [e for e in done if e.kind == "deliver" and e.xy_mm is not None]
         fig, ax = _figure(self.width_in, self.width_in * 0.85)
         plot_world(self.mission_log.world, xs, ys, markers=[e.xy_mm[:2] for e in delivered],
-                   title=f"t = {t_s:.1f} s: {len(delivered)} deliveries", ax=ax)
-        ax.plot([x], [y], "o", color="tab:purple", ms=10, label="robot")
+                   title=f"t = {t_s:.1f} s: {len(delivered)} deliveries", robot=(x, y), ax=ax)
         fig.tight_layout()
         self.image.value = _fig_png(fig)
         lines = [html.escape(str(e)) for e in done[-14:]]
-        self.events.value = ("<pre id='bard-replay-log' style='font-size:11px'>"
-                             + "\n".join(lines) + "</pre>")
+        # wrapped between words only (the notebook's CSS would break words anywhere)
+        self.events.value = ("<pre id='bard-replay-log' style='font-size:11px;"
+                             "white-space:pre-wrap;word-break:normal;overflow-wrap:normal;"
+                             "overflow-x:auto'>" + "\n".join(lines) + "</pre>")

@@ -58,6 +58,15 @@ def test_trace_choice_switches_the_run():
     assert _shown(tuner, "detections") == "0" and _shown(tuner, "truth") == "0"
 
 
+def test_an_undefined_score_is_shown_as_a_dash():
+    tuner = _tuner(threshold=100)
+    tuner.trace.value = "flat"  # no true openings and no detections: no score is defined
+    assert [_shown(tuner, k) for k in ("precision", "recall", "f1")] == ["–", "–", "–"]
+    tuner.trace.value = "hand"
+    tuner.threshold.value = 500  # nothing detected: precision is undefined, recall is 0
+    assert [_shown(tuner, k) for k in ("precision", "recall", "f1")] == ["–", "0.000", "0.000"]
+
+
 def test_a_students_detector_is_used():
     calls = []
 
@@ -179,9 +188,25 @@ def test_replay_viewer_scrubs_through_a_run():
     viewer = ReplayViewer(log, frames=10)
     assert "all mail delivered" in viewer.events.value  # starts at the end of the run
     end_png = viewer.image.value
-    viewer.time.value = 4  # t = 2 s: before the delivery
+    # the slider is in seconds of mission time, not samples: 0 .. 19.5 s in steps of 2 s
+    assert (viewer.time.min, viewer.time.step) == (0.0, 2.0)
+    assert viewer.time.max == 20.0 and viewer.sample == 39
+    assert "id='bard-replay-time'>20.0 s<" in viewer.readout.value
+    viewer.time.value = 2.0  # before the delivery at 5 s
+    assert viewer.sample == 4 and "id='bard-replay-time'>2.0 s<" in viewer.readout.value
     assert "start" in viewer.events.value and "1 message" not in viewer.events.value
     assert viewer.image.value != end_png
+    viewer.time.value = 5.2  # between two recorded points: the one before is shown
+    assert viewer.sample == 10 and "1 message" in viewer.events.value
+    viewer.play.value = 4  # the play button counts slider steps
+    assert viewer.time.value == 8.0 and viewer.sample == 16
+    viewer.time.value = 10.0
+    assert viewer.play.value == 5  # and follows the slider
+    # the log wraps between words only
+    assert "word-break:normal" in viewer.events.value
+    assert "white-space:pre-wrap" in viewer.events.value
+    with pytest.raises(ValueError, match="frames"):
+        ReplayViewer(log, frames=0)
     with pytest.raises(ValueError, match="no trajectory"):
         ReplayViewer(SimpleNamespace(events=events, trajectory_mm=[], world=None))
 
@@ -199,14 +224,75 @@ def test_replay_viewer_aligns_the_clocks_of_a_mission_run_after_a_wait():
     viewer = ReplayViewer(log, frames=20)
     assert viewer.origin_s == pytest.approx(30.0, abs=0.1)
     assert "all mail delivered" in viewer.events.value
-    viewer.time.value = 0
+    viewer.time.value = viewer.time.min
+    assert viewer.time.min == pytest.approx(log.events[0].t_s, abs=1e-6)
     assert [e.kind for e in viewer.shown_events()] == ["start", "plan"]
     assert "message for 102" not in viewer.events.value
     # half-way between passing corner A and reaching door 102: A is in the log, 102 not yet
     passed_a, passed_102 = (e.t_s for e in log.of_kind("pass"))
-    halfway = log.trajectory_mm[0][0] + (passed_a + passed_102) / 2
-    viewer.time.value = next(i for i, p in enumerate(log.trajectory_mm) if p[0] >= halfway)
+    viewer.time.value = (passed_a + passed_102) / 2  # mission seconds, the events' clock
     assert [e.place for e in viewer.shown_events() if e.kind == "pass"] == ["A"]
     assert "corner A" in viewer.events.value and "office 102" not in viewer.events.value
     # an explicit origin wins
     assert ReplayViewer(log, t0_s=0.0).origin_s == 0.0
+
+
+# ---- sliders on their step; a closed robot -----------------------------------------------
+def test_the_sliders_steps_pass_through_their_starting_values():
+    from bard_lab.behaviors import WallFollowParams
+    from bard_lab.widgets import grid_slider
+
+    default = round(WallFollowParams().opening_threshold_counts)
+    tuner = _tuner(threshold=default)  # 275: off a 0, 10, 20, ... grid
+    s = tuner.threshold
+    assert (s.value - s.min) % s.step == 0 and (s.max - s.min) % s.step == 0
+    assert (s.min, s.max, s.step) == (5, 595, 10)
+    robot, live = _live()
+    with robot:
+        for slider in (live.threshold, live.too_close, live.too_far):
+            assert (slider.value - slider.min) % slider.step == 0, slider.description
+        assert (live.threshold.min, live.threshold.value) == (25, default)
+    assert (grid_slider(100, 0, 600, 10).min, grid_slider(100, 0, 600, 10).max) == (0, 600)
+    with pytest.raises(ValueError, match="outside"):
+        grid_slider(700, 0, 600, 10)
+    with pytest.raises(ValueError, match="step"):
+        grid_slider(5, 0, 600, 0)
+
+
+def test_a_closed_robot_is_reported_and_can_be_reopened_with_the_same_settings():
+    from bard_lab import lesson
+    from bard_lab.errors import RobotClosedError
+    from bard_lab.widgets import LiveTuner
+
+    robot = lesson.open_robot("sim", seed=0, start=(101, "cw"))
+    live = LiveTuner(robot, side="right")
+    live.drive(1)
+    first_run = list(live.samples)
+    assert live.reopen_button.layout.display == "none" and "bard-live-closed" not in \
+        live.status.value
+    robot.close()  # what the notebook's last cell does
+    live.next_button.click()  # used to raise RobotClosedError into the log console only
+    assert "bard-live-closed" in live.status.value
+    assert "Reopen robot" in live.status.value
+    assert live.reopen_button.layout.display == "" and live.next_button.disabled
+    with pytest.raises(RobotClosedError, match="Reopen robot"):
+        live.drive(1)
+    live.reopen_button.click()
+    try:
+        assert live.robot is not robot and not live.robot.closed
+        assert (live.robot.seed, live.stretches, live.samples) == (0, 0, [])
+        assert live.reopen_button.layout.display == "none" and not live.next_button.disabled
+        live.drive(1)  # the same seeded start: the same first stretch
+        assert live.samples == first_run
+    finally:
+        live.robot.close()
+
+
+def test_a_closed_robot_without_a_recipe_says_how_to_go_on():
+    robot, live = _live()
+    robot.close()
+    live.next_button.click()
+    assert "make a new LiveTuner" in live.status.value
+    assert live.reopen_button.layout.display == "none"
+    with pytest.raises(RuntimeError, match="does not know how the robot was opened"):
+        live.reopen()
