@@ -9,11 +9,14 @@ experience). Encoders count the wheel travel the body really makes along its hea
 pushed against a wall stalls, its counters stop.
 
 Time advances in fixed steps of ``DT_S`` (10 ms); each step moves the body by its wheel
-speeds. Near a wall, pymunk finds the contacts between the body (a circle) and the wall
-segments, and the step resolves them: the body is pushed back out along the contact normal and
-Coulomb friction is taken off its sliding, so it stops when it drives into a wall nearly
-head-on and slides along the wall otherwise; it never passes through. (Far from every wall,
-checked with a precomputed clearance grid, no contact can happen and pymunk is skipped.)
+speeds. Near a wall, the step finds the contacts between the body (a circle) and the wall
+segments as pymunk does (``contact.py`` runs pymunk's circle-segment test in Python, bit for
+bit, on the few walls a precomputed grid lists near the centre; pymunk itself is asked only
+to break an exact tie between two walls), and resolves them: the body is pushed back out
+along the contact normal and Coulomb friction is taken off its sliding, so it stops when it
+drives into a wall nearly head-on and slides along the wall otherwise; it never passes
+through. (Far from every wall, checked with a precomputed clearance grid, no contact can
+happen and the contact test is skipped.)
 
 Example:
     >>> import numpy as np
@@ -37,6 +40,7 @@ import numpy as np
 import pymunk
 
 from .. import khepera
+from .contact import Segment, deepest_contact, segment_table
 from .grid import cell_centres, segment_distances
 from .world import World
 
@@ -76,6 +80,8 @@ class Body:
         self.y_mm = float(y)
         self.theta = math.radians(heading_deg)
         self.steps = 0
+        #: Steps in which the body touched a wall and was pushed back out (a statistic).
+        self.contact_steps = 0
         #: Steps per sensor refresh, and the pose at the latest refresh (sensors see that pose).
         self.refresh_steps = max(1, round(khepera.IR_REFRESH_S / dt_s))
         self.refresh_pose = (self.x_mm, self.y_mm, self.theta)
@@ -94,6 +100,7 @@ class Body:
         self._last_dl_pulses = 0.0
         self._last_dr_pulses = 0.0
         self._half_base = khepera.WHEEL_BASE_MM / 2
+        self._radius_mm = float(khepera.RADIUS_MM)
         self._build_space()
         self._build_clearance_grid()
 
@@ -121,10 +128,11 @@ class Body:
         self._pm_shape = shape
 
     def _build_clearance_grid(self) -> None:
-        """A lower bound of the distance to the nearest wall for every 10 mm cell (computed
-        once per set of walls, shared by every robot in them)."""
-        self._gx0, self._gy0, self._gnx, self._gny, self._grid = _clearance_grid(
-            tuple(self.world.walls))
+        """For every 10 mm cell, a lower bound of the distance to the nearest wall, and the
+        walls a body centred in the cell can touch (computed once per set of walls, shared by
+        every robot in them)."""
+        (self._gx0, self._gy0, self._gnx, self._gny, self._grid, self._near,
+         self._all_walls) = _clearance_grid(tuple(self.world.walls))
 
     def clearance_bound_mm(self) -> float:
         """A lower bound of the distance from the centre to the nearest wall."""
@@ -176,25 +184,28 @@ class Body:
         self._free_mm = 0.0
 
     # ---- stepping ------------------------------------------------------------------------------
-    def _resolve_contacts(self, x0: float, y0: float) -> None:
-        """Push the body out of any wall pymunk finds it overlapping, along the contact normal,
-        and take Coulomb friction off the step's sliding (the body stops when it drives into
-        a wall nearly head-on, and slides along it otherwise)."""
-        body, shape, space = self._pm_body, self._pm_shape, self.space
+    def _resolve_contacts(self, x0: float, y0: float) -> bool:
+        """Push the body out of any wall it overlaps, along the contact normal, and take
+        Coulomb friction off the step's sliding (the body stops when it drives into a wall
+        nearly head-on, and slides along it otherwise). The contacts are pymunk's
+        (``contact.deepest_contact`` computes them as pymunk does, in Python, on the walls
+        near the centre); only for an exact tie between two walls is pymunk asked. True if
+        the body touched a wall."""
         x1, y1 = self.x_mm, self.y_mm
+        touched = False
+        radius = self._radius_mm
+        gx0, gy0, gnx, gny = self._gx0, self._gy0, self._gnx, self._gny
+        near = self._near
         for _ in range(_CONTACT_ITERATIONS):
-            body.position = (x1, y1)
-            shape.cache_bb()
-            deepest = 0.0
-            normal = None
-            for hit in _query_holding_ctrl_c(space, shape):
-                cps = hit.contact_point_set
-                for point in cps.points:
-                    if point.distance < deepest:
-                        deepest, normal = point.distance, cps.normal
-            if normal is None:
+            i = int((x1 - gx0) / _CELL_MM)
+            j = int((y1 - gy0) / _CELL_MM)
+            walls = near[i * gny + j] if 0 <= i < gnx and 0 <= j < gny else self._all_walls
+            deepest, nx, ny, tie = deepest_contact(x1, y1, radius, walls)
+            if tie:
+                deepest, nx, ny = self._pymunk_contact(x1, y1)
+            if deepest == 0.0:
                 break
-            nx, ny = normal.x, normal.y
+            touched = True
             depth = -deepest
             x1 -= nx * depth
             y1 -= ny * depth
@@ -208,6 +219,21 @@ class Body:
                 x1 = x0 + along * nx + tx * keep
                 y1 = y0 + along * ny + ty * keep
         self.x_mm, self.y_mm = x1, y1
+        return touched
+
+    def _pymunk_contact(self, x_mm: float, y_mm: float) -> tuple[float, float, float]:
+        """The deepest contact as pymunk's shape query reports it (its hit order decides a
+        tie): (distance, nx, ny), distance 0.0 for none."""
+        body, shape = self._pm_body, self._pm_shape
+        body.position = (x_mm, y_mm)
+        shape.cache_bb()
+        deepest, nx, ny = 0.0, 0.0, 0.0
+        for hit in _query_holding_ctrl_c(self.space, shape):
+            cps = hit.contact_point_set
+            for point in cps.points:
+                if point.distance < deepest:
+                    deepest, nx, ny = point.distance, cps.normal.x, cps.normal.y
+        return deepest, nx, ny
 
     def advance_to(self, t_s: float) -> None:
         """Run whole steps until the body's time is the last step at or before ``t_s``."""
@@ -272,7 +298,8 @@ class Body:
             else:
                 x0, y0, th0 = x, y, th
                 self.x_mm, self.y_mm = x0 + v * c * dt, y0 + v * s * dt
-                self._resolve_contacts(x0, y0)
+                if self._resolve_contacts(x0, y0):
+                    self.contact_steps += 1
                 x, y = self.x_mm, self.y_mm
                 th = th0 + w * dt
                 free = 0.0
@@ -321,11 +348,23 @@ def _query_holding_ctrl_c(space: pymunk.Space, shape: pymunk.Shape) -> list:
 
 
 @functools.lru_cache(maxsize=16)
-def _clearance_grid(walls: tuple) -> tuple[float, float, int, int, list[float]]:
+def _clearance_grid(walls: tuple) -> tuple[float, float, int, int, list[float],
+                                           list[list[Segment]], list[Segment]]:
     segments = np.asarray(walls, dtype=float)
     gx0, gy0, gnx, gny, px, py = cell_centres(segments, pad_mm=100.0, cell_mm=_CELL_MM)
-    d = segment_distances(px, py, segments).min(axis=1)
-    return gx0, gy0, gnx, gny, (d - _CELL_MM * math.sqrt(0.5)).tolist()
+    dist = segment_distances(px, py, segments)
+    half_diagonal = _CELL_MM * math.sqrt(0.5)
+    table = segment_table(walls)
+    # a centre anywhere in the cell touches only walls within radius + half a diagonal
+    reach = khepera.RADIUS_MM + half_diagonal + 1.0
+    shared: dict[bytes, list[Segment]] = {}
+    near = []
+    for row in dist <= reach:
+        key = row.tobytes()
+        if key not in shared:
+            shared[key] = [table[k] for k in np.flatnonzero(row)]
+        near.append(shared[key])
+    return gx0, gy0, gnx, gny, (dist.min(axis=1) - half_diagonal).tolist(), near, table
 
 
 def distance_to_walls(px: np.ndarray, py: np.ndarray, world: World) -> np.ndarray:
