@@ -1,25 +1,43 @@
 """How much faster than real time the in-process simulator runs a student's control loop.
 
-The loop: a right-hand wall follower round the block of the default world, which reads the
-proximity sensors (N) and sets the wheel speeds (D) at every control step, at the default
-9600-baud link timing (each command and reply costs its serial-line time), with the calibrated
-IR model and noise on, for 600 simulated seconds. Prints the real-time factor
-(simulated seconds per wall-clock second), and the same per second of this process's CPU time
-(what one free core gives; on a shared machine the wall clock also counts waiting for the CPU).
-Target: at least 1000x.
+Two loops, each reading the proximity sensors (N) and setting the wheel speeds (D) at every
+control step, at the default 9600-baud link timing (each command and reply costs its
+serial-line time), calibrated IR model and noise on, for 600 simulated seconds:
 
-    python benchmarks/sim_speed.py [--seconds 600] [--world bard] [--repeat 3]
+- ``follower``: a right-hand wall follower round the block of the default world (it keeps its
+  distance: hardly ever touches a wall);
+- ``walls``: a loop that bears right into the wall and keeps pushing, turning left only when
+  the wall is straight ahead, so the robot grinds along the walls, in contact almost every
+  step (the fraction is printed).
+
+Prints, for each loop, the real-time factor (simulated seconds per wall-clock second) of every
+run, then the best, median and worst of the runs, by the wall clock and per second of this
+process's CPU time (on a shared machine the wall clock also counts waiting for the CPU), and
+the load average (``os.getloadavg``) before and after. ``--load`` runs a busy-loop process
+(one core) while measuring. ``--profile`` adds a cProfile run of each loop: where the time of a
+control step goes. Target: at least 1000x for both loops.
+
+    python benchmarks/sim_speed.py [--case both|follower|walls] [--seconds 600] [--repeat 5]
+                                   [--load] [--profile] [--world bard] [--seed 0]
 """
 
 from __future__ import annotations
 
 import argparse
+import cProfile
+import io
+import multiprocessing
+import os
+import pstats
+import statistics
 import time
+from collections.abc import Callable
 
 from bard_lab.sim import SimRobot
 
 SET_POINT = 500        # right 90 reading to hold: about a 27 mm gap to the wall
 CRUISE_UNITS = 8       # 64 mm/s
+INTO_WALL_UNITS = 3    # the walls loop: left wheel this much faster than the right
 
 
 def follow_right_wall(robot: SimRobot, seconds: float) -> int:
@@ -40,33 +58,113 @@ def follow_right_wall(robot: SimRobot, seconds: float) -> int:
     return steps
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=600.0, help="simulated seconds")
-    parser.add_argument("--world", default="bard", help="world name or file")
-    parser.add_argument("--repeat", type=int, default=3, help="runs; the best is reported")
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args()
+def push_along_walls(robot: SimRobot, seconds: float) -> int:
+    """Bear right into the wall and keep pushing; with the wall straight ahead (front sensors
+    saturated), swing left while still pushing. Returns the control steps."""
+    steps = 0
+    while robot.time < seconds:
+        p = robot.proximity()
+        if max(p[2], p[3]) > 1000:
+            left, right = 2, CRUISE_UNITS
+        else:
+            left, right = CRUISE_UNITS + INTO_WALL_UNITS, CRUISE_UNITS - INTO_WALL_UNITS
+        robot.set_speed(left, right)
+        steps += 1
+    return steps
 
-    best = best_cpu = None
+
+CASES: dict[str, Callable[[SimRobot, float], int]] = {
+    "follower": follow_right_wall,
+    "walls": push_along_walls,
+}
+
+
+def _busy_loop() -> None:
+    while True:
+        pass
+
+
+def _robot(args: argparse.Namespace) -> SimRobot:
+    return SimRobot(world=args.world, seed=args.seed, start=(101, "cw"), noise=True, baud=9600)
+
+
+def measure(name: str, args: argparse.Namespace) -> None:
+    """Run one loop ``args.repeat`` times; print every run and the spread."""
+    loop = CASES[name]
+    wall, cpu = [], []
     for run in range(args.repeat):
-        robot = SimRobot(world=args.world, seed=args.seed, start=(101, "cw"), noise=True,
-                         baud=9600)
+        robot = _robot(args)
         t0, c0 = time.perf_counter(), time.process_time()
-        steps = follow_right_wall(robot, args.seconds)
+        steps = loop(robot, args.seconds)
         wall_s, cpu_s = time.perf_counter() - t0, time.process_time() - c0
         truth = robot.truth()
+        body = robot.body
         robot.close()
-        factor, cpu_factor = args.seconds / wall_s, args.seconds / max(cpu_s, 1e-9)
-        print(f"run {run + 1}: {args.seconds:.0f} simulated s in {wall_s:.3f} s wall clock "
-              f"= {factor:,.0f}x real time ({cpu_s:.3f} s CPU = {cpu_factor:,.0f}x; "
-              f"{steps} N+D control steps, "
-              f"{1000 * args.seconds / steps:.1f} ms each; ends at x={truth.x_mm:.0f} "
-              f"y={truth.y_mm:.0f} mm, right side: {truth.right})")
-        best = factor if best is None else max(best, factor)
-        best_cpu = cpu_factor if best_cpu is None else max(best_cpu, cpu_factor)
-    print(f"real-time factor (best of {args.repeat}): {best:,.0f}x wall clock, "
-          f"{best_cpu:,.0f}x per CPU second (target >= 1000x)")
+        wall.append(args.seconds / wall_s)
+        cpu.append(args.seconds / max(cpu_s, 1e-9))
+        print(f"{name} run {run + 1}: {args.seconds:.0f} simulated s in {wall_s:.3f} s wall "
+              f"clock = {wall[-1]:,.0f}x real time ({cpu_s:.3f} s CPU = {cpu[-1]:,.0f}x); "
+              f"{steps} N+D control steps of {1000 * args.seconds / steps:.1f} ms, "
+              f"{1e6 * cpu_s / steps:.1f} us CPU each; wall contact in "
+              f"{100 * body.contact_steps / max(body.steps, 1):.0f}% of the 10 ms steps; ends "
+              f"at x={truth.x_mm!r} y={truth.y_mm!r} mm", flush=True)
+    for label, values in (("wall clock", wall), ("per CPU second", cpu)):
+        print(f"{name}: {label}: best {max(values):,.0f}x, median "
+              f"{statistics.median(values):,.0f}x, worst {min(values):,.0f}x real time "
+              f"({args.repeat} runs; target >= 1000x)")
+
+
+def profile(name: str, args: argparse.Namespace, top: int = 14) -> None:
+    """One run of a loop under cProfile: the functions that take the most time of their own."""
+    robot = _robot(args)
+    prof = cProfile.Profile()
+    steps = prof.runcall(CASES[name], robot, args.seconds)
+    robot.close()
+    out = io.StringIO()
+    stats = pstats.Stats(prof, stream=out).sort_stats("tottime")
+    stats.print_stats(top)
+    print(f"--- profile of {name} ({steps} control steps; cProfile inflates the times) ---")
+    print("\n".join(line for line in out.getvalue().splitlines()
+                    if line.strip() and not line.startswith(("   Ordered", "   List"))))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--case", choices=("both", *CASES), default="both")
+    parser.add_argument("--seconds", type=float, default=600.0, help="simulated seconds")
+    parser.add_argument("--world", default="bard", help="world name or file")
+    parser.add_argument("--repeat", type=int, default=5, help="runs of each loop")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--load", action="store_true",
+                        help="run a busy-loop process (one core) while measuring")
+    parser.add_argument("--profile", action="store_true",
+                        help="also profile one run of each loop (cProfile)")
+    args = parser.parse_args()
+    if args.repeat < 1:
+        parser.error(f"--repeat must be at least 1, got {args.repeat}")
+    if not args.seconds > 0:
+        parser.error(f"--seconds must be positive, got {args.seconds}")
+    names = list(CASES) if args.case == "both" else [args.case]
+
+    hog = None
+    if args.load:
+        hog = multiprocessing.Process(target=_busy_loop, daemon=True)
+        hog.start()
+        time.sleep(0.5)
+    cores = os.cpu_count()
+    print(f"load average before: {os.getloadavg()[0]:.2f} (1 min) on {cores} cores; "
+          f"{'a busy-loop process is running' if hog else 'no extra load started'}")
+    try:
+        for name in names:
+            measure(name, args)
+        print(f"load average after: {os.getloadavg()[0]:.2f} (1 min)")
+        if args.profile:
+            for name in names:
+                profile(name, args)
+    finally:
+        if hog is not None:
+            hog.terminate()
+            hog.join()
     return 0
 
 

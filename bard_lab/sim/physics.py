@@ -184,14 +184,14 @@ class Body:
         self._free_mm = 0.0
 
     # ---- stepping ------------------------------------------------------------------------------
-    def _resolve_contacts(self, x0: float, y0: float) -> bool:
+    def _resolve_contacts(self, x0: float, y0: float, x1: float, y1: float
+                          ) -> tuple[float, float, bool]:
         """Push the body out of any wall it overlaps, along the contact normal, and take
-        Coulomb friction off the step's sliding (the body stops when it drives into a wall
-        nearly head-on, and slides along it otherwise). The contacts are pymunk's
-        (``contact.deepest_contact`` computes them as pymunk does, in Python, on the walls
-        near the centre); only for an exact tie between two walls is pymunk asked. True if
-        the body touched a wall."""
-        x1, y1 = self.x_mm, self.y_mm
+        Coulomb friction off the sliding of the step from (x0, y0) to (x1, y1) (the body
+        stops when it drives into a wall nearly head-on, and slides along it otherwise);
+        returns the resolved position and whether the body touched a wall. The contacts are
+        pymunk's (``contact.deepest_contact`` computes them as pymunk does, in Python, on the
+        walls near the centre); only for an exact tie between two walls is pymunk asked."""
         touched = False
         radius = self._radius_mm
         gx0, gy0, gnx, gny = self._gx0, self._gy0, self._gnx, self._gny
@@ -218,8 +218,7 @@ class Body:
                 keep = max(0.0, slide - WALL_FRICTION * depth) / slide
                 x1 = x0 + along * nx + tx * keep
                 y1 = y0 + along * ny + ty * keep
-        self.x_mm, self.y_mm = x1, y1
-        return touched
+        return x1, y1, touched
 
     def _pymunk_contact(self, x_mm: float, y_mm: float) -> tuple[float, float, float]:
         """The deepest contact as pymunk's shape query reports it (its hit order decides a
@@ -268,6 +267,8 @@ class Body:
         cos, sin = math.cos, math.sin
         buf, i = self._noise, self._noise_i
         sd = SPEED_NOISE_SD
+        base = 2.0 * hb
+        grid, gx0, gy0, gnx, gny = self._grid, self._gx0, self._gy0, self._gnx, self._gny
         for _ in range(n):
             if noise:
                 if i + 2 > len(buf):
@@ -280,28 +281,34 @@ class Body:
                 el, er = cl, cr
             gl, gr = el * gain_l, er * gain_r
             v = 0.5 * (gl + gr)
-            w = (gr - gl) / (2.0 * hb)
+            w = (gr - gl) / base
+            wdt = w * dt
             # move along the chord of the step's arc: the mid-step heading (2nd order exact)
-            c, s = cos(th + 0.5 * w * dt), sin(th + 0.5 * w * dt)
+            c = cos(th + 0.5 * wdt)
+            s = sin(th + 0.5 * wdt)
             travel = abs(v) * dt
             if free <= travel:
-                self.x_mm, self.y_mm = x, y
-                free = self.clearance_bound_mm() - limit
+                gi = int((x - gx0) / _CELL_MM)
+                gj = int((y - gy0) / _CELL_MM)
+                if 0 <= gi < gnx and 0 <= gj < gny:
+                    free = grid[gi * gny + gj] - limit
+                else:
+                    self.x_mm, self.y_mm = x, y
+                    free = self.clearance_bound_mm() - limit
             if free > travel:
                 # no wall within reach: the step cannot touch anything
                 free -= travel
                 x += v * c * dt
                 y += v * s * dt
-                th += w * dt
+                th += wdt
                 dl = el * ppm_dt
                 dr = er * ppm_dt
             else:
                 x0, y0, th0 = x, y, th
-                self.x_mm, self.y_mm = x0 + v * c * dt, y0 + v * s * dt
-                if self._resolve_contacts(x0, y0):
+                x, y, touched = self._resolve_contacts(x0, y0, x0 + v * c * dt, y0 + v * s * dt)
+                if touched:
                     self.contact_steps += 1
-                x, y = self.x_mm, self.y_mm
-                th = th0 + w * dt
+                th = th0 + wdt
                 free = 0.0
                 # the encoders see the wheels' travel along the heading (no lateral slip)
                 ds = (x - x0) * c + (y - y0) * s
