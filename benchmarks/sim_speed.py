@@ -79,9 +79,11 @@ CASES: dict[str, Callable[[SimRobot, float], int]] = {
 }
 
 
-def _busy_loop() -> None:
-    while True:
-        pass
+def _busy_loop(parent_pid: int) -> None:
+    """Keep one core busy until the benchmark ends (or dies: then the parent changes)."""
+    while os.getppid() == parent_pid:
+        for _ in range(100_000):
+            pass
 
 
 def _robot(args: argparse.Namespace) -> SimRobot:
@@ -148,7 +150,7 @@ def main() -> int:
 
     hog = None
     if args.load:
-        hog = multiprocessing.Process(target=_busy_loop, daemon=True)
+        hog = multiprocessing.Process(target=_busy_loop, args=(os.getpid(),), daemon=True)
         hog.start()
         time.sleep(0.5)
     cores = os.cpu_count()
