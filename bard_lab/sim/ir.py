@@ -163,7 +163,8 @@ class IRModel:
     """Proximity and ambient readings for a robot in ``world``.
 
     ``proximity(x_mm, y_mm, theta_rad)`` computes all eight readings at one pose (the
-    SimRobot calls it at most once per 20 ms refresh). ``rng`` supplies all noise.
+    SimRobot calls it at most once per 20 ms refresh). ``rng`` supplies all noise. A model
+    serves one robot, driven from one thread at a time (it reuses a work array).
     """
 
     def __init__(self, world: World, rng: np.random.Generator, noise: bool = True,
@@ -181,6 +182,8 @@ class IRModel:
         rays[:n_rays, 0], rays[:n_rays, 1], rays[:n_rays, 2] = local_o.real, local_o.imag, 1.0
         rays[n_rays:, 0], rays[n_rays:, 1] = local_u.real, local_u.imag
         self._rays_local = rays
+        self._to_world = np.zeros((3, 3))
+        self._to_world[2, 2] = 1.0
         rep = lambda v: np.repeat(np.asarray(v, dtype=float), k)  # noqa: E731
         self._inv_width = 1.0 / rep(cal.width_mm)
         self._d50_scaled = rep(cal.d50_mm) * self._inv_width
@@ -237,8 +240,14 @@ class IRModel:
     def _response(self, cand: tuple[np.ndarray, np.ndarray], x_mm: float, y_mm: float,
                   theta_rad: float) -> np.ndarray:
         c, s = math.cos(theta_rad), math.sin(theta_rad)
-        # robot frame -> world frame, applied to the homogeneous ray rows
-        to_world = np.array(((c, s, 0.0), (-s, c, 0.0), (x_mm, y_mm, 1.0)))
+        # robot frame -> world frame, applied to the homogeneous ray rows: rows (c, s, 0),
+        # (-s, c, 0), (x, y, 1), written into one array per model (cheaper than a new one)
+        to_world = self._to_world
+        to_world[0, 0] = to_world[1, 1] = c
+        to_world[0, 1] = s
+        to_world[1, 0] = -s
+        to_world[2, 0] = x_mm
+        to_world[2, 1] = y_mm
         lines, half = cand
         if half is None:
             d = ray_distances_unbounded(self._rays_local @ to_world, lines)
