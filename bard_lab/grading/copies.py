@@ -5,8 +5,9 @@ sandbox) is the token stream of its graded functions and everything they use, wi
 names renumbered, strings blanked and docstrings, comments and layout gone. Two submissions
 whose fingerprints are equal are the same code renamed and reformatted; the kit's reference
 solutions get a fingerprint the same way. :func:`compare` gives every submission its closest
-match and a similarity (difflib's ratio of the token streams, 1.0 for the same code), and
-flags exact matches for the instructor to look at. Nothing is penalised automatically.
+match and a similarity (the overlap of the two streams' runs of :data:`SHINGLE` tokens, 1.0 for
+the same code; linear in their length, so no crafted fingerprint can stall the class table),
+and flags exact matches for the instructor to look at. Nothing is penalised automatically.
 
 Example:
     >>> from bard_lab.grading.parse import fingerprint
@@ -19,9 +20,9 @@ Example:
 
 from __future__ import annotations
 
-import difflib
 import importlib
 import inspect
+from collections import Counter
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
@@ -29,6 +30,7 @@ from .exercises import exercise
 from .parse import fingerprint
 
 KIT = "the kit's reference"
+SHINGLE = 4  # tokens per run compared
 
 
 @dataclass(frozen=True)
@@ -50,16 +52,35 @@ def kit_fingerprint(names: Iterable[str]) -> list[int]:
     return out
 
 
+def _shingles(tokens: list[int]) -> Counter:
+    n = min(SHINGLE, len(tokens))
+    return Counter(tuple(tokens[k: k + n]) for k in range(len(tokens) - n + 1))
+
+
 def similarity(a: list[int], b: list[int]) -> float:
-    """How alike two fingerprints are: 1.0 for the same tokens, 0.0 for nothing in common."""
+    """How alike two fingerprints are: 1.0 for the same tokens, 0.0 for nothing in common.
+
+    The share of runs of SHINGLE tokens the two have in common (counted with repeats), in
+    time linear in their length: difflib's ratio took minutes on long, repetitive streams.
+    """
     if not a or not b:
         return 0.0
-    return difflib.SequenceMatcher(None, a, b, autojunk=False).ratio()
+    if a == b:
+        return 1.0
+    return _overlap(_shingles(a), _shingles(b))
+
+
+def _overlap(sa: Counter, sb: Counter) -> float:
+    common = sum((sa & sb).values())
+    return min(0.999, 2 * common / (sum(sa.values()) + sum(sb.values())))
 
 
 def compare(prints: Mapping[str, list[int]], kit: list[int] | None = None) -> list[Match]:
     """The closest match of every submission among the others (and the kit's, if given)."""
     names = list(prints)
+    shingles = {n: _shingles(p) for n, p in prints.items() if p}
+    if kit:
+        shingles[KIT] = _shingles(kit)
     out = []
     for name in names:
         mine = prints[name]
@@ -73,10 +94,7 @@ def compare(prints: Mapping[str, list[int]], kit: list[int] | None = None) -> li
             if mine == theirs:
                 best, best_score = other, 1.0
                 break
-            quick = difflib.SequenceMatcher(None, mine, theirs, autojunk=False)
-            if quick.real_quick_ratio() <= best_score or quick.quick_ratio() <= best_score:
-                continue
-            score = quick.ratio()
+            score = _overlap(shingles[name], shingles[other])
             if score > best_score:
                 best, best_score = other, score
         flag = ""
