@@ -182,7 +182,7 @@ def remove_files_of(uid: int, folders: tuple[str, ...] = SHARED_FOLDERS) -> int:
 def ipc_objects_of(uid: int) -> list[tuple[str, int]]:
     """(kind, id) of the SysV shared memory, semaphores and message queues ``uid`` owns."""
     out = []
-    for kind, uid_column in (("shm", 7), ("sem", 4), ("msg", 8)):
+    for kind, uid_column in (("shm", 7), ("sem", 4), ("msg", 7)):  # /proc/sysvipc headers
         try:
             with open(f"/proc/sysvipc/{kind}", encoding="ascii") as f:
                 lines = f.read().splitlines()[1:]
