@@ -115,6 +115,9 @@ def read_submission(path: str | Path) -> tuple[str, str]:
         info = os.fstat(fd)
         if not stat.S_ISREG(info.st_mode):
             raise SubmissionError(f"{name} is not a regular file")
+        if info.st_nlink != 1:  # a hard link could be to a file its owner cannot read
+            raise SubmissionError(f"{name} has other hard links: the grader reads only a file "
+                                  "of its own; submit a copy")
         if info.st_size > MAX_BYTES:
             raise SubmissionError(f"{name} is larger than {MAX_BYTES // 1024 // 1024} MB")
         with os.fdopen(fd, "rb", closefd=False) as f:
