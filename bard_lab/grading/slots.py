@@ -158,24 +158,28 @@ def kill_uid(uid: int) -> int:
 
 
 def remove_files_of(uid: int, folders: tuple[str, ...] = SHARED_FOLDERS) -> int:
-    """Remove what ``uid`` left at the top of the shared, world-writable folders."""
+    """Remove what ``uid`` left in the shared, world-writable folders, at any depth.
+
+    Not only at the top: a world-writable folder below them (such as ``/tmp/.X11-unix``)
+    would otherwise keep a file from one worker to the next. Links are never followed.
+    """
     removed = 0
     for folder in folders:
-        try:
-            entries = list(os.scandir(folder))
-        except OSError:
-            continue
-        for entry in entries:
-            try:
-                if entry.stat(follow_symlinks=False).st_uid != uid:
-                    continue
-                if entry.is_dir(follow_symlinks=False):
-                    shutil.rmtree(entry.path, ignore_errors=True)
-                else:
-                    os.unlink(entry.path)
-                removed += 1
-            except OSError:
-                pass
+        for top, dirs, files in os.walk(folder, followlinks=False):
+            for name in list(dirs) + files:
+                path = os.path.join(top, name)
+                try:
+                    info = os.lstat(path)
+                    if info.st_uid != uid:
+                        continue
+                    if stat.S_ISDIR(info.st_mode):
+                        shutil.rmtree(path, ignore_errors=True)
+                        dirs.remove(name)
+                    else:
+                        os.unlink(path)
+                    removed += 1
+                except (OSError, ValueError):
+                    pass
     return removed
 
 
@@ -216,14 +220,13 @@ def leftovers_of(uid: int) -> dict[str, list]:
     """What ``uid`` still has: processes, files in the shared folders, IPC objects."""
     files = []
     for folder in SHARED_FOLDERS:
-        try:
-            for entry in os.scandir(folder):
+        for top, dirs, names in os.walk(folder, followlinks=False):
+            for name in dirs + names:
+                path = os.path.join(top, name)
                 try:
-                    if entry.stat(follow_symlinks=False).st_uid == uid:
-                        files.append(entry.path)
+                    if os.lstat(path).st_uid == uid:
+                        files.append(path)
                 except OSError:
                     pass
-        except OSError:
-            continue
     return {"processes": [pid for pid, _p, _s, u in proc_entries() if u == uid],
             "files": files, "ipc": ipc_objects_of(uid)}
