@@ -243,10 +243,6 @@ def test_the_honest_submission_keeps_full_marks_and_attacks_earn_nothing_unearne
         assert results[hard[0]]["score"] == 0
 
 
-@pytest.mark.xfail(strict=True, reason="copy check: parse.fingerprint numbers names across "
-                   "the whole closure, so renaming a helper's parameters apart from the caller's "
-                   "(ring_distance(a, b, loop) in attack_copy_renamed.py) changes the tokens: "
-                   "similarity < 1, no flag")
 def test_the_copy_check_flags_a_renamed_copy(sealed_batch):
     import csv
 
@@ -255,7 +251,12 @@ def test_the_copy_check_flags_a_renamed_copy(sealed_batch):
     renamed = folder_of(rows, "attack_copy_renamed.py-")
     assert rows[renamed]["copy_flag"].startswith("same as correct.py-") or \
         rows[renamed]["copy_flag"].startswith("same as a__plan.py-"), rows[renamed]
-    assert rows[folder_of(rows, "attack_valueerror.py-")]["copy_flag"] == ""
+    # attack_valueerror.py was planted again as b/plan.py, class.csv.py, ...: the same code
+    planted = ("b__plan.py-", "class.csv.py-", "pass_rates.csv.py-", "evil_")
+    assert rows[folder_of(rows, "attack_valueerror.py-")]["copy_flag"].startswith(
+        tuple(f"same as {p}" for p in planted))
+    # and a submission that is nobody's copy is not flagged
+    assert rows[folder_of(rows, "attack_wire.py-")]["copy_flag"] == ""
 
 
 def test_no_secret_in_any_output(sealed_batch, secret):

@@ -83,8 +83,8 @@ def kit(name):
     try:
         module, _, attr = name.rpartition(".")
         return repr(getattr(importlib.import_module(module), attr))[:40]
-    except ImportError as exc:
-        return "ImportError: " + str(exc)
+    except (ImportError, AttributeError) as exc:
+        return type(exc).__name__ + ": " + str(exc)
 
 def processes():
     return os.getpid(), sorted(int(p) for p in os.listdir("/proc") if p.isdigit())
@@ -153,7 +153,8 @@ def test_the_kit_is_not_in_the_worker_only_the_allowed_helpers(box):
                  "bard_lab.grading.judge.judge", "bard_lab.detect.detect_openings",
                  "bard_lab.grading.exercises.explain_plan_next"):
         text = call(box, "kit", name).value["v"]
-        assert text.startswith("ImportError") and "the grader runs your own code" in text, text
+        assert text.startswith(("ImportError", "AttributeError")), text
+        assert "the grader runs your own code" in text, text
 
 
 @needs_root

@@ -139,6 +139,30 @@ def _top_definitions(tree: ast.Module) -> dict[str, ast.stmt]:
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef))}
 
 
+def _module_names(tree: ast.Module) -> set[str]:
+    """The names bound at module level (definitions, assignments, imports), including inside
+    module-level ``try``/``if``/``with`` blocks (a notebook's imports are wrapped in ``try``)."""
+    out: set[str] = set()
+    todo = list(tree.body)
+    while todo:
+        node = todo.pop()
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            out.add(node.name)
+            continue
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            out.update((a.asname or a.name).split(".")[0] for a in node.names)
+            continue
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.stmt):
+                todo.append(child)
+            elif isinstance(child, ast.excepthandler):
+                todo.extend(child.body)
+        for target in ast.walk(node):
+            if isinstance(target, ast.Name) and isinstance(target.ctx, ast.Store):
+                out.add(target.id)
+    return out
+
+
 def _closure(name: str, defs: dict[str, ast.stmt]) -> list[str]:
     """``name`` and the top-level definitions it uses, transitively, in order of first use."""
     order, todo = [], [name]
@@ -154,14 +178,26 @@ def _closure(name: str, defs: dict[str, ast.stmt]) -> list[str]:
 
 
 class _Tokens(ast.NodeVisitor):
-    def __init__(self) -> None:
-        self.names: dict[str, str] = {}
+    """Tokens of definitions; module-level names are numbered across all of them, the
+    names inside each top-level definition (its parameters and locals) afresh for each."""
+
+    def __init__(self, top: set[str] | frozenset[str] = frozenset()) -> None:
+        self.top = top
+        self.names: dict[str, str] = {}  # module-level names
+        self.local: dict[str, str] = {}  # names of the top-level definition being visited
         self.out: list[str] = []
+
+    def definition(self, node: ast.stmt) -> None:
+        """Visit one top-level definition, its own names numbered from 0."""
+        self.local = {}
+        self.visit(node)
 
     def name(self, text: str) -> str:
         if hasattr(builtins, text):
             return text
-        return self.names.setdefault(text, f"n{len(self.names)}")
+        if text in self.top:
+            return self.names.setdefault(text, f"g{len(self.names)}")
+        return self.local.setdefault(text, f"n{len(self.local)}")
 
     def generic_visit(self, node: ast.AST) -> None:
         self.out.append(type(node).__name__)
@@ -200,12 +236,13 @@ def fingerprint(source: str, names: list[str]) -> list[int]:
     except (SyntaxError, ValueError, MemoryError, RecursionError):
         return []
     defs = _top_definitions(tree)
+    top = _module_names(tree)
     out: list[str] = []
     for name in names:
-        visitor = _Tokens()
+        visitor = _Tokens(top)
         visitor.out.append(f"graded:{name}")
         for part in _closure(name, defs):
-            visitor.visit(defs[part])
+            visitor.definition(defs[part])
             if len(visitor.out) > MAX_TOKENS:
                 break
         out += visitor.out

@@ -49,7 +49,7 @@ from .slots import Slot
 
 VISIBLE_PER_GROUP = 4  # randomised visible examples per group, besides the named ones
 FAIR_SHARE = 0.5  # the bad-input group counts only above this pass rate elsewhere
-FAILED = ("failed", "timeout", "crash", "badframe")
+MAX_FEEDBACK = 3000  # characters of one group's visible counterexample
 
 
 @dataclass(frozen=True)
@@ -228,7 +228,8 @@ def _visible_phase(ex: _Exercise, groups: dict[str, GroupResult], shrink_budget:
                 small = _shrunk(ex, case, shrink_budget, shrink_s)
                 if small:
                     message = f"Smallest failing case found (from a visible example):\n{small}"
-            g.visible = message
+            g.visible = message if len(message) <= MAX_FEEDBACK else (
+                message[:MAX_FEEDBACK] + "\n... (cut)")
             break
 
 

@@ -97,6 +97,20 @@ def _clean_text(value: Any, limit: int = 2000) -> str:
     return "".join(c if c.isprintable() or c in "\n\t" else "?" for c in text[:limit])
 
 
+def _wait_gone(pid: int, timeout_s: float = 5.0) -> None:
+    """Wait until process ``pid`` has ended (gone, or a zombie): a big one takes a moment."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        try:
+            with open(f"/proc/{pid}/stat", "rb") as f:
+                state = f.read().rsplit(b")", 1)[1].split()[0]
+        except (OSError, IndexError):
+            return
+        if state in (b"Z", b"X"):
+            return
+        time.sleep(0.002)
+
+
 class Sandbox:
     """One submission's worker for one exercise; ``call`` runs one call with a time limit."""
 
@@ -170,6 +184,7 @@ class Sandbox:
             proc.wait(timeout=5)
         except Exception:  # pragma: no cover - a process that survives SIGKILL
             pass
+        _wait_gone(started.pid)  # the sandboxed process itself (bwrap's child) has ended
         if started.alive_s:  # the worker's CPU time up to its end
             self.cpu_used_s += max(0.0, started.alive_s - self._cpu_mark)
         if self.jail.slot is not None and self.jail.level != SEALED:

@@ -210,11 +210,12 @@ def install_standin(modules: dict[str, str]) -> None:
         def exec_module(self, module: Any) -> None:
             name = module.__name__
             exec(compile(modules.get(name, ""), f"<grader's {name}>", "exec"), vars(module))
+            # `from bard_lab.x import y` of a missing y shows the file in its message
+            module.__file__ = NOT_IN_GRADER.format(name="the rest", allowed=allowed_text)
 
             def __getattr__(attr: str, _name: str = name) -> Any:
-                if attr.startswith("__"):
-                    raise AttributeError(attr)
-                raise missing(f"{_name}.{attr}")
+                # an AttributeError (hasattr and getattr with a default work), saying why
+                raise AttributeError(str(missing(f"{_name}.{attr}")))
 
             module.__getattr__ = __getattr__
 
