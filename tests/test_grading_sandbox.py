@@ -272,3 +272,42 @@ def test_an_ordinary_user_is_refused_unless_unsafe_and_then_nothing_is_left_runn
         del grader_python
     finally:
         shutil.rmtree(work, ignore_errors=True)
+
+
+@needs_root
+def test_lock_files_planted_in_tmp_change_nothing():
+    """The old design kept its slot locks in /tmp: planted directories and links there (as a
+    student could) must not stop a grader; the locks live in a root-only folder now."""
+    base = int(os.environ.get("BARD_LAB_WORKER_UID_BASE", "65100"))
+    planted = []
+    try:
+        for uid in range(base, base + 4):
+            d = Path(f"/tmp/bard-lab-worker-{uid}.lock")
+            if not d.exists():
+                d.mkdir()
+                planted.append(d)
+            link = Path(f"/tmp/slot-{uid}.lock")
+            if not link.exists():
+                link.symlink_to("/etc/passwd")
+                planted.append(link)
+        with Slot() as slot:
+            jail = J.Jail(J.SEALED if shutil.which("bwrap") else J.SEPARATED,
+                          J.worker_python(), slot)
+            with Sandbox(CODE, "probe.py", jail, {}) as box:
+                assert call(box, "talk").value == {"t": "int", "v": 7}
+        assert Path("/etc/passwd").stat().st_size > 0
+    finally:
+        for p in planted:
+            p.rmdir() if p.is_dir() and not p.is_symlink() else p.unlink()
+
+
+@needs_root
+def test_a_lock_folder_that_is_not_root_only_is_refused(tmp_path, monkeypatch):
+    from bard_lab.grading import slots
+
+    bad = tmp_path / "locks"
+    bad.mkdir(mode=0o777)
+    os.chmod(bad, 0o777)
+    monkeypatch.setattr(slots, "LOCK_DIR", str(bad))
+    with pytest.raises(GraderError, match="must be a folder owned by root with mode 700"):
+        slots.root_only_folder(str(bad))
