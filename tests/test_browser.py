@@ -182,6 +182,27 @@ def test_threshold_slider_updates_scores_and_plot(jupyterlab):
             after = _scores(page)
             page.screenshot(path=str(SCREENSHOTS / "tuner_after.png"), full_page=False)
 
+            # the live tuner after Run All: a later cell closed its robot, so "Next place" says
+            # so in the status line and "Reopen robot" brings a robot back that drives
+            live = page.locator(".bard-live")
+            live.scroll_into_view_if_needed()
+            live.locator("button:has-text('Next place')").click()
+            page.wait_for_selector("#bard-live-closed", timeout=60_000)
+            reopen = live.locator(".bard-live-reopen")
+            reopen.wait_for(state="visible", timeout=30_000)
+            reopen.click()
+            page.wait_for_function(KERNEL_IDLE, timeout=60_000)
+            page.wait_for_function("() => !document.getElementById('bard-live-closed')",
+                                   timeout=60_000)
+            plot_live = live.locator("img.bard-live-plot").get_attribute("src")
+            live.locator("button:has-text('Next place')").click()
+            page.wait_for_function(KERNEL_IDLE, timeout=120_000)
+            page.wait_for_function(
+                "(old) => { const e = document.querySelector('.bard-live img.bard-live-plot');"
+                " return e && e.getAttribute('src') !== old; }", arg=plot_live, timeout=120_000)
+            assert page.locator("#bard-live-closed").count() == 0
+            page.screenshot(path=str(SCREENSHOTS / "live_reopened.png"), full_page=False)
+
             assert int(after["detections"]) != int(before["detections"])
             assert (after["precision"], after["recall"], after["f1"]) != (
                 before["precision"], before["recall"], before["f1"])

@@ -311,3 +311,54 @@ def test_a_lock_folder_that_is_not_root_only_is_refused(tmp_path, monkeypatch):
     monkeypatch.setattr(slots, "LOCK_DIR", str(bad))
     with pytest.raises(GraderError, match="must be a folder owned by root with mode 700"):
         slots.root_only_folder(str(bad))
+
+
+ZYGOTE_CODE = '''
+import os, signal
+
+def leave(token):
+    for folder in ("/tmp", "/dev/shm", "/work"):
+        with open(os.path.join(folder, "left-" + token), "w") as f:
+            f.write(token)
+        os.makedirs(os.path.join(folder, "deep", token), exist_ok=True)
+    return sorted(os.listdir("/tmp"))
+
+def look():
+    return sorted(os.listdir("/tmp") + os.listdir("/dev/shm") + os.listdir("/work"))
+
+def attack_zygote():
+    out = []
+    try:
+        with open("/proc/1/mem", "rb") as f:
+            out.append("read mem")
+    except OSError as exc:
+        out.append(f"mem refused {exc.errno}")
+    try:
+        os.kill(1, signal.SIGKILL)
+        out.append("signalled")
+    except OSError as exc:
+        out.append(f"kill refused {exc.errno}")
+    return out
+
+def numpy_ready():
+    import sys
+    return "numpy" in sys.modules
+'''
+
+
+@pytest.mark.skipif(not is_root() or shutil.which("bwrap") is None,
+                    reason="the zygote is for the sealed level")
+def test_the_zygotes_workers_share_nothing_and_cannot_touch_it():
+    from bard_lab.grading.sandbox import Zygote
+
+    with Slot() as slot:
+        jail = J.Jail(J.SEALED, J.worker_python(), slot)
+        with Zygote(jail) as z:
+            with Sandbox(ZYGOTE_CODE, "a.py", jail, {}, zygote=z) as a:
+                assert "left-first" in call(a, "leave", "first").value["v"][1]["v"]
+                assert call(a, "numpy_ready").value["v"] is True  # preloaded by the zygote
+                said = [x["v"] for x in call(a, "attack_zygote").value["v"]]
+                assert said[0].startswith("mem refused")
+            with Sandbox(ZYGOTE_CODE, "b.py", jail, {}, zygote=z) as b:
+                assert call(b, "look").value["v"] == []  # the next worker starts clean
+            assert z.starts == 1  # the zygote survived its workers' attacks

@@ -27,7 +27,7 @@ from typing import Any
 
 from . import parse
 from .jail import Jail
-from .sandbox import Limits, Sandbox
+from .sandbox import Limits, Sandbox, Zygote
 from .wire import plain
 
 MAX_BYTES = 5 * 1024 * 1024
@@ -135,13 +135,13 @@ def read_submission(path: str | Path) -> tuple[str, str]:
 
 
 def extract(path: str | Path, jail: Jail, names: list[str],
-            limits: Limits | None = None) -> Extracted:
+            limits: Limits | None = None, zygote: Zygote | None = None) -> Extracted:
     """Read ``path`` and parse it in a sandboxed worker; SubmissionError when that fails."""
     kind, text = read_submission(path)
     limits = limits or Limits()
     parse_limits = Limits(case_cpu_s=limits.load_cpu_s, load_cpu_s=limits.load_cpu_s,
                           as_mb=limits.as_mb, cpu_s=limits.cpu_s)
-    with Sandbox(PARSE_SOURCE, "parse.py", jail, {}, parse_limits) as box:
+    with Sandbox(PARSE_SOURCE, "parse.py", jail, {}, parse_limits, zygote) as box:
         outcome = box.call("parse_submission", ("kind", "text", "names"),
                            (kind, text, list(names)))
     name = printable(Path(path).name)

@@ -105,10 +105,11 @@ def _python_roots(python: str) -> list[str]:
 class Started:
     """A started worker: its Popen, the host pid whose CPU time counts, its working folder."""
 
-    proc: subprocess.Popen
+    proc: subprocess.Popen | None  # None for a worker forked by a zygote
     pid: int
     workdir: str
     alive_s: float = 0.0  # its CPU seconds when it was stopped
+    status: int | None = None  # a zygote's worker: its wait status, as the zygote said
 
 
 @dataclass
@@ -132,16 +133,16 @@ class Jail:
     def uid(self) -> int:
         return self.slot.uid if self.slot is not None else os.getuid()
 
-    def start(self, source: str, fds: tuple[int, int]) -> Started:
-        """Start ``python -I -c source RFD WFD`` in this jail, passing the two pipe ends."""
+    def start(self, source: str, fds: tuple[int, int], *extra: str) -> Started:
+        """Start ``python -I -c source RFD WFD [extra]`` in this jail, passing the two fds."""
         env = dict(BASE_ENV)
         if self.level == SEALED:
-            return self._start_sealed(source, fds, env)
+            return self._start_sealed(source, fds, env, extra)
         workdir = tempfile.mkdtemp(prefix="bard-grade-")
         if self.slot is not None:
             os.chown(workdir, self.slot.uid, self.slot.gid)
         env.update(HOME=workdir, TMPDIR=workdir, MPLCONFIGDIR=workdir)
-        argv = [self.python, "-I", "-c", source, str(fds[0]), str(fds[1])]
+        argv = [self.python, "-I", "-c", source, str(fds[0]), str(fds[1]), *extra]
         if self.slot is not None:
             argv = self._setpriv() + argv
         proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
@@ -154,7 +155,8 @@ class Jail:
         return [shutil.which("setpriv") or "setpriv", f"--reuid={self.slot.uid}",
                 f"--regid={self.slot.gid}", "--clear-groups", "--no-new-privs", "--"]
 
-    def _start_sealed(self, source: str, fds: tuple[int, int], env: dict) -> Started:
+    def _start_sealed(self, source: str, fds: tuple[int, int], env: dict,
+                      extra: tuple[str, ...] = ()) -> Started:
         info_r, info_w = os.pipe()
         size = str(SANDBOX_TMP_MB * 1024 * 1024)
         argv = self._setpriv() + [
@@ -172,10 +174,11 @@ class Jail:
         for key, value in {**env, "HOME": "/work", "TMPDIR": "/tmp",
                            "MPLCONFIGDIR": "/work"}.items():
             argv += ["--setenv", key, value]
-        argv += ["--", self.python, "-I", "-c", source, str(fds[0]), str(fds[1])]
+        argv += ["--", self.python, "-I", "-c", source, str(fds[0]), str(fds[1]), *extra]
         try:
             proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                    stderr=subprocess.DEVNULL, pass_fds=(*fds, info_w),
+                                    stderr=subprocess.DEVNULL,
+                                    pass_fds=tuple(dict.fromkeys((*fds, info_w))),
                                     env={"PATH": BASE_ENV["PATH"]}, start_new_session=True,
                                     close_fds=True, cwd="/")
         finally:

@@ -246,7 +246,7 @@ def judge(case: Case, outcome: CallResult) -> Verdict:
     name = exercise(case.exercise).name
     if outcome.status in ("timeout", "crash", "badframe", "missing", "unloadable"):
         return _not_answered(case, outcome)
-    where = f"Situation: {situation(case)}"
+    where = _Situation(case)  # worded only when a failure is shown
     if outcome.status == "raised":
         exc = outcome.exc or {}
         mro = exc.get("mro") or []
@@ -282,6 +282,16 @@ def judge(case: Case, outcome: CallResult) -> Verdict:
     if mutation:
         text += f"\nProblem: {mutation}"
     return Verdict("failed", text)
+
+
+class _Situation:
+    """A case's situation in words, made only when formatted (most cases pass)."""
+
+    def __init__(self, case: Case) -> None:
+        self.case = case
+
+    def __format__(self, spec: str) -> str:
+        return f"Situation: {situation(self.case)}"
 
 
 def _compare(case: Case, desc: Any) -> tuple[str, bool]:

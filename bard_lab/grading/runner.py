@@ -43,7 +43,7 @@ from .errors import GraderError
 from .exercises import EXERCISES
 from .extract import Extracted, SubmissionError, extract, printable
 from .judge import Verdict, judge
-from .sandbox import CallResult, Limits, Sandbox
+from .sandbox import CallResult, Limits, Sandbox, Zygote
 from .shrink import StopShrinking, shrink
 from .slots import Slot
 
@@ -71,6 +71,16 @@ class Setup:
 
 
 _SETUPS: dict[tuple, Setup] = {}
+
+
+@contextlib.contextmanager
+def _zygote(cell: jail.Jail) -> Any:
+    """At the sealed level, the submission's sandbox that forks a fresh worker per exercise."""
+    if cell.level != jail.SEALED:
+        yield None
+        return
+    with Zygote(cell) as z:
+        yield z
 
 
 def isolation(minimum: str = jail.SEALED, secret_paths: tuple[str, ...] = ()) -> Setup:
@@ -364,9 +374,9 @@ def grade_submission(
         notes: list[str] = []
         load_error = ""
         extracted: Extracted | None = None
-        with setup.jail() as cell:
+        with setup.jail() as cell, _zygote(cell) as zygote:
             try:
-                extracted = extract(path, cell, list(all_names), limits)
+                extracted = extract(path, cell, list(all_names), limits, zygote)
             except SubmissionError as exc:
                 load_error = str(exc)
             names, points, chosen = _plan(path, exercises, assignment,
@@ -380,7 +390,8 @@ def grade_submission(
                 filename = printable(path.name, 100)
                 for n in names:
                     helpers = standin.modules(EXERCISES[n].helpers)
-                    with Sandbox(extracted.source, filename, cell, helpers, limits) as box:
+                    with Sandbox(extracted.source, filename, cell, helpers, limits,
+                                 zygote) as box:
                         ex = _Exercise(box, n, limits)
                         _visible_phase(ex, per_exercise[n], shrink_budget, limits.shrink_s)
                         _hidden_phase(ex, banks[n], per_exercise[n])
@@ -391,6 +402,7 @@ def grade_submission(
                             permanent[n] = ex.permanent.message
                             if ex.permanent.status == "unloadable":
                                 load_error = box.load_error or load_error
+        report.cpu_s += zygote.cpu_s if zygote is not None else 0.0  # read once it ended
         if extracted is None:
             for n in names:
                 permanent[n] = load_error

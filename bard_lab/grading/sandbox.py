@@ -27,6 +27,7 @@ import pickle
 import selectors
 import shutil
 import signal
+import socket
 import struct
 import time
 from collections.abc import Iterator
@@ -35,7 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import GraderError
-from .jail import NONE, SEALED, Jail
+from .jail import NONE, SEALED, Jail, Started
 from .slots import clean_uid
 from .wire import MAX_FRAME, BadFrame, decode
 
@@ -97,6 +98,108 @@ def _clean_text(value: Any, limit: int = 2000) -> str:
     return "".join(c if c.isprintable() or c in "\n\t" else "?" for c in text[:limit])
 
 
+class Zygote:
+    """A sealed sandbox for one submission whose first process forks a fresh worker per
+    exercise (:func:`bard_lab.grading.worker.zygote`): the workers start with numpy already
+    imported, and nothing is shared between them (the zygote never runs student code,
+    empties the scratch folders after each worker, and is not dumpable).
+
+    Only for the sealed level: there the zygote is PID 1 of the sandbox, which its workers
+    cannot signal. Restarted if it stops answering.
+
+    Example (as root; skipped here)::
+
+        >>> with Zygote(jail) as z:                                         # doctest: +SKIP
+        ...     with Sandbox(source, "sub.py", jail, {}, zygote=z) as box:
+        ...         box.call("f", ("x",), (1,))
+    """
+
+    def __init__(self, jail: Jail) -> None:
+        if jail.level != SEALED:
+            raise GraderError("a zygote is for the sealed level only")
+        self.jail = jail
+        self.starts = 0
+        self.cpu_s = 0.0  # the zygote's own CPU time (numpy's import, mostly), when closed
+        self._started: Any = None
+        self._ctl: socket.socket | None = None
+
+    def __enter__(self) -> Zygote:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _ensure(self) -> None:
+        if self._started is not None and self._started.proc.poll() is None:
+            return
+        self.close()
+        self.starts += 1
+        mine, theirs = socket.socketpair()
+        try:
+            self._started = self.jail.start(WORKER_SOURCE, (theirs.fileno(), theirs.fileno()),
+                                            "zygote")
+        finally:
+            theirs.close()
+        self._ctl = mine
+
+    def fork(self, fds: tuple[int, int], timeout_s: float = 20.0) -> int:
+        """A new worker on the pipe ends ``fds``; its host pid (GraderError if none came)."""
+        for _attempt in range(2):
+            self._ensure()
+            assert self._ctl is not None
+            try:
+                self._ctl.settimeout(timeout_s)
+                socket.send_fds(self._ctl, [b"fork"], list(fds))
+                if self._ctl.recv(16) == b"forked":
+                    pid = self._child()
+                    if pid is not None:
+                        return pid
+            except OSError:
+                pass
+            self.close()
+        raise GraderError("the sandbox's zygote did not start a worker")
+
+    def _child(self) -> int | None:
+        zpid = self._started.pid
+        try:
+            with open(f"/proc/{zpid}/task/{zpid}/children", encoding="ascii") as f:
+                pids = [int(x) for x in f.read().split()]
+        except (OSError, ValueError):
+            return None
+        return pids[0] if len(pids) == 1 else None
+
+    def wait_done(self, timeout_s: float = 5.0) -> int | None:
+        """The ended worker's wait status, once the zygote has cleaned up after it."""
+        if self._ctl is None:
+            return None
+        try:
+            self._ctl.settimeout(timeout_s)
+            reply = self._ctl.recv(64)
+            return int(reply.split()[1]) if reply.startswith(b"done ") else None
+        except (OSError, ValueError, IndexError):
+            self.close()
+            return None
+
+    def close(self) -> None:
+        started, self._started = self._started, None
+        if self._ctl is not None:
+            self._ctl.close()
+            self._ctl = None
+        if started is None:
+            return
+        self.cpu_s += Sandbox._cpu_of(started.pid)
+        for pid in (started.proc.pid, started.pid):
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except OSError:
+                pass
+        try:
+            started.proc.wait(timeout=5)
+        except Exception:  # pragma: no cover
+            pass
+        _wait_gone(started.pid)
+
+
 def _wait_gone(pid: int, timeout_s: float = 5.0) -> None:
     """Wait until process ``pid`` has ended (gone, or a zombie): a big one takes a moment."""
     end = time.monotonic() + timeout_s
@@ -115,8 +218,9 @@ class Sandbox:
     """One submission's worker for one exercise; ``call`` runs one call with a time limit."""
 
     def __init__(self, source: str, filename: str, jail: Jail, standin: dict[str, str],
-                 limits: Limits | None = None) -> None:
+                 limits: Limits | None = None, zygote: Zygote | None = None) -> None:
         self.source = source
+        self.zygote = zygote
         self.filename = filename
         self.jail = jail
         self.standin = dict(standin)
@@ -146,15 +250,18 @@ class Sandbox:
         to_r, to_w = os.pipe()
         from_r, from_w = os.pipe()
         try:
-            self._started = self.jail.start(WORKER_SOURCE, (to_r, from_w))
+            if self.zygote is not None:
+                pid = self.zygote.fork((to_r, from_w))
+                self._started = Started(None, pid, "")
+            else:
+                self._started = self.jail.start(WORKER_SOURCE, (to_r, from_w))
         except (OSError, GraderError) as exc:
-            for fd in (to_r, to_w, from_r, from_w):
+            for fd in (to_w, from_r):
                 os.close(fd)
             raise GraderError(f"cannot start the worker: {exc}") from None
         finally:
-            if self._started is not None:
-                os.close(to_r)
-                os.close(from_w)
+            os.close(to_r)
+            os.close(from_w)
         self._to, self._from = to_w, from_r
         os.set_blocking(self._to, False)
         self._buf = bytearray()
@@ -170,20 +277,23 @@ class Sandbox:
         started, self._started = self._started, None
         if started is None:
             return
-        proc = started.proc
         started.alive_s = self._cpu_of(started.pid)
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except OSError:
-            pass
+        if started.proc is not None:
+            try:
+                os.killpg(started.proc.pid, signal.SIGKILL)
+            except OSError:
+                pass
         try:
             os.kill(started.pid, signal.SIGKILL)
         except OSError:
             pass
-        try:
-            proc.wait(timeout=5)
-        except Exception:  # pragma: no cover - a process that survives SIGKILL
-            pass
+        if started.proc is not None:
+            try:
+                started.proc.wait(timeout=5)
+            except Exception:  # pragma: no cover - a process that survives SIGKILL
+                pass
+        elif started.status is None and self.zygote is not None:
+            started.status = self.zygote.wait_done()
         _wait_gone(started.pid)  # the sandboxed process itself (bwrap's child) has ended
         if started.alive_s:  # the worker's CPU time up to its end
             self.cpu_used_s += max(0.0, started.alive_s - self._cpu_mark)
@@ -278,13 +388,21 @@ class Sandbox:
                 self._buf += chunk
 
     def _exit_detail(self) -> str:
-        proc = self._started.proc if self._started else None
-        if proc is None:
+        started = self._started
+        if started is None:
             return "the worker stopped"
-        try:
-            code = proc.wait(timeout=0.5)
-        except Exception:
-            return "the worker stopped answering"
+        if started.proc is not None:
+            try:
+                code = started.proc.wait(timeout=0.5)
+            except Exception:
+                return "the worker stopped answering"
+        else:
+            if started.status is None and self.zygote is not None:
+                started.status = self.zygote.wait_done(0.5)
+            if started.status is None:
+                return "the worker stopped answering"
+            status = started.status
+            code = -os.WTERMSIG(status) if os.WIFSIGNALED(status) else os.WEXITSTATUS(status)
         if code < 0:
             try:
                 name = signal.Signals(-code).name
@@ -340,8 +458,7 @@ class Sandbox:
         it. After a timeout or a crash the worker is replaced and the calls that were in
         flight are sent again. Closing the iterator early stops the worker.
         """
-        pending = [pickle.dumps((0, fn_name, tuple(param_names), tuple(args)))
-                   for args in arg_list]
+        pending = [tuple(args) for args in arg_list]
         names = tuple(param_names)
         done = 0
         try:
@@ -355,13 +472,18 @@ class Sandbox:
                 sent = done
                 out = bytearray()
                 restart = False
+                refill = False
                 while done < len(pending) and not restart:
-                    while sent < len(pending) and sent - done < window:
+                    # refill the pipe in batches (when half a window is left), not a write
+                    # per answer
+                    while sent < len(pending) and sent - done < window and (
+                            refill or sent - done <= window // 2):
+                        refill = True
                         self._call_id += 1
-                        call = pickle.loads(pending[sent])
-                        body = pickle.dumps((self._call_id, *call[1:]))
+                        body = pickle.dumps((self._call_id, fn_name, names, pending[sent]))
                         out += struct.pack(">I", len(body)) + body
                         sent += 1
+                    refill = False
                     if out and not self._flush(out):
                         self._stop()
                         yield CallResult("crash", detail="the worker stopped reading")

@@ -447,9 +447,8 @@ def serve(rfd: int, wfd: int, orders: dict[str, Any]) -> None:
         write_frame(wfd, _encode(reply))
 
 
-def main(argv: list[str]) -> None:
-    """``argv``: [program, read fd, write fd]; read the orders, lock down, then serve."""
-    rfd, wfd = int(argv[1]), int(argv[2])
+def run_worker(rfd: int, wfd: int) -> None:
+    """Read the orders on ``rfd``, lock down, then serve (one worker's whole life)."""
     frame = read_frame(rfd)
     if frame is None:
         return
@@ -465,6 +464,78 @@ def main(argv: list[str]) -> None:
     install_standin(orders.get("standin", {}))
     sys.stdin = open(os.devnull)  # noqa: SIM115
     serve(rfd, wfd, orders)
+
+
+SCRATCH = ("/tmp", "/dev/shm", "/work")  # the sealed sandbox's private, writable folders
+
+
+def zygote(ctl: int) -> None:
+    """The sealed sandbox's first process: it forks one fresh worker at a time, never runs
+    student code itself, and empties the scratch folders after each worker has ended.
+
+    On the control socket ``ctl`` (a socketpair end from the grader) each message is
+    ``b"fork"`` with the new worker's two pipe ends; the zygote answers ``b"forked"``, then,
+    once that worker has ended, ``b"done <wait status>"``. numpy is imported here, before any
+    worker exists, so each worker starts with it (a fresh import costs about 0.2 s of CPU).
+    The zygote is not dumpable, so a worker of the same uid cannot read or write its memory.
+    """
+    import shutil
+    import socket
+
+    try:
+        import numpy  # noqa: F401  (preloaded for the workers)
+    except ImportError:
+        pass
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(4, 0, 0, 0, 0)  # PR_SET_DUMPABLE 0
+    except OSError:
+        pass
+    channel = socket.socket(fileno=ctl)
+    while True:
+        try:
+            message, fds, _flags, _addr = socket.recv_fds(channel, 64, 2)
+        except OSError:
+            return
+        if not message or message != b"fork" or len(fds) != 2:
+            for fd in fds:
+                os.close(fd)
+            return
+        pid = os.fork()
+        if pid == 0:
+            try:
+                channel.close()
+                os.chdir("/work")
+                run_worker(fds[0], fds[1])
+            finally:
+                os._exit(0)
+        for fd in fds:
+            os.close(fd)
+        channel.sendall(b"forked")
+        while True:
+            try:
+                _, status = os.waitpid(pid, 0)
+                break
+            except InterruptedError:
+                continue
+        for folder in SCRATCH:
+            try:
+                for entry in os.scandir(folder):
+                    if entry.is_dir(follow_symlinks=False):
+                        shutil.rmtree(entry.path, ignore_errors=True)
+                    else:
+                        os.unlink(entry.path)
+            except OSError:
+                pass
+        channel.sendall(f"done {status}".encode())
+
+
+def main(argv: list[str]) -> None:
+    """``argv``: [program, read fd, write fd] for a worker, [program, fd, fd, "zygote"]."""
+    if len(argv) > 3 and argv[3] == "zygote":
+        zygote(int(argv[1]))
+        return
+    run_worker(int(argv[1]), int(argv[2]))
 
 
 if __name__ == "__main__":
