@@ -21,7 +21,9 @@ Example:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from numbers import Real
 
 # --- Body and drive ----------------------------------------------------------------------
 #: Body diameter, Khepera I (owiki; Khepera Simulator ROBOT_DIAMETER 55.0).
@@ -156,14 +158,36 @@ REAL_VERSION_EXAMPLE = ("5.02", "5.01")
 VIRTUAL_VERSION = ("0.00", "5.01")
 
 
+def _finite_number(value: object, what: str) -> float:
+    """``value`` as a float; ValueError naming ``what`` unless it is a finite real number."""
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise ValueError(f"{what} must be a number, got {value!r} ({type(value).__name__})")
+    number = float(value)
+    if not math.isfinite(number):
+        raise ValueError(f"{what} must be finite, got {value!r}")
+    return number
+
+
 def mm_to_pulses(distance_mm: float) -> int:
-    """Encoder pulses for a distance. Example: ``mm_to_pulses(80.0) == 1000``."""
-    return round(distance_mm / MM_PER_PULSE)
+    """Encoder pulses for a distance, rounded to the nearest pulse (halves to even, as
+    ``round``). ValueError unless ``distance_mm`` is a finite number.
+
+    Example: ``mm_to_pulses(80.0) == 1000``.
+    """
+    return round(_finite_number(distance_mm, "distance_mm") / MM_PER_PULSE)
 
 
 def pulses_to_mm(pulses: float) -> float:
-    """Millimetres for a number of encoder pulses. Example: ``pulses_to_mm(1000) == 80.0``."""
-    return pulses * MM_PER_PULSE
+    """Millimetres for a number of encoder pulses (negative: backwards), as a float.
+
+    ``pulses`` is any finite real number (an int from ``wheel_counts``, a numpy integer, a
+    float); a bool, a string, None, nan or an infinity raises ValueError naming it.
+
+    Example:
+        >>> pulses_to_mm(1000), pulses_to_mm(-25)
+        (80.0, -2.0)
+    """
+    return _finite_number(pulses, "pulses") * MM_PER_PULSE
 
 
 def units_to_mm_s(speed_units: float) -> float:

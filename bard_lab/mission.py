@@ -31,9 +31,10 @@ from .topomap import Node, Topomap
 # the shared types live in mission_types (the driver needs them too); they are part of this
 # module's API as before: bard_lab.mission.MissionError and so on
 __all__ = [
-    "CORNER_CHECK_MM", "DELIVER_DWELL_S", "DeadlineReached", "Event", "Mission", "MissionError",
-    "MissionLog", "PlannerError", "Planner", "SIDE", "Sighting", "ask_planner", "deliver",
-    "make_bag", "plot_run",
+    "ACTIONS", "CORNER_CHECK_MM", "DELIVER_DWELL_S", "DeadlineReached", "Event", "Mission",
+    "MissionError", "MissionLog", "PlannerError", "Planner", "SIDE", "Sighting", "ask_planner",
+    "deliver",
+    "make_bag", "next_step", "plot_run",
 ]
 
 #: The side of the robot the office block is on, for each travel direction (see TEAM.md).
@@ -165,6 +166,53 @@ def ask_planner(
             expected=expected, seen=repr(answer),
         )
     return int(office), way
+
+
+#: What the robot does at the next place: count a door and drive on, follow the wall round
+#: a corner, or stop at the destination's door and deliver.
+ACTIONS = ("pass", "turn", "deliver")
+
+
+def next_step(places: Iterable[str], me: str, heading: str, target: int) -> tuple[str, str]:
+    """The place the robot meets next on its way to office ``target``, and what it does there.
+
+    ``places`` are the map's place names in clockwise order (offices are numbers such as
+    "101", corners other names such as "A"), ``me`` is the place "Me" is at, ``heading``
+    "cw" or "ccw". Going cw the next place is the one after ``me`` in the list, going ccw
+    the one before, wrapping round at the ends. The action is "deliver" if that place is
+    the ``target`` office, "turn" if it is a corner and "pass" if it is another office. If
+    "Me" is already at ``target`` the answer is ``(me, "deliver")``: nothing to drive.
+
+    ValueError, naming the problem, for no places, a place that is not a non-empty string,
+    a place repeated, a map without an office, ``me`` not on the map, a heading other than
+    "cw"/"ccw", or a ``target`` that is not an int office number of the map.
+
+    Example:
+        >>> ring = ["101", "A", "102", "B", "103", "C", "104", "D"]
+        >>> next_step(ring, "103", "cw", 101), next_step(ring, "C", "cw", 104)
+        (('C', 'turn'), ('104', 'deliver'))
+    """
+    places = list(places)
+    for k, name in enumerate(places):
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"places[{k}] = {name!r}: each place is a name (a non-empty "
+                             f"string)")
+    topomap = Topomap(places)
+    if heading not in HEADINGS:
+        raise ValueError(f"heading must be 'cw' or 'ccw', got {heading!r}")
+    if not isinstance(me, str):
+        raise ValueError(f"me must be a place name (a string), got {me!r}")
+    node = topomap.node(me)
+    if isinstance(target, bool) or not isinstance(target, Integral):
+        raise ValueError(f"target must be an office number (an int), got {target!r}")
+    if int(target) not in topomap.ring:
+        raise ValueError(f"target {target!r} is not an office of the map {topomap.ring}")
+    if node.office == target:
+        return node.name, "deliver"
+    after = node.next(heading)
+    if after.office == target:
+        return after.name, "deliver"
+    return after.name, "turn" if after.kind == "corner" else "pass"
 
 
 class Mission:

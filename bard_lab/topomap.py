@@ -42,6 +42,47 @@ def ring_distance(here: int, dest: int, ring: Sequence[int]) -> tuple[int, int]:
     return (j - i) % n, (i - j) % n
 
 
+def build_ring(places_seen: Sequence[int | str], heading: str) -> list[int]:
+    """The ring (office numbers in clockwise order, starting at "Me") from one lap's count.
+
+    The robot leaves its own office going ``heading`` ("cw" or "ccw"), goes once round the
+    block and stops at its office again, noting each place it passes: an office number for
+    a door, the string ``"corner"`` for a corner. ``places_seen`` is that list, in the order
+    passed; its last item is the robot's own office, where "Me" is. The ring starts there and
+    lists the other offices clockwise: in the order seen on a clockwise lap, in the reverse
+    order on a counter-clockwise one. Corners are not offices: they are left out.
+
+    ValueError, naming the problem, for an empty lap, a heading other than "cw"/"ccw", an
+    item that is neither an int office number nor "corner", a lap that does not end at an
+    office, or an office counted twice.
+
+    Example:
+        >>> build_ring(["corner", 102, "corner", 103, 104, "corner", 101], "cw")
+        [101, 102, 103, 104]
+        >>> build_ring([102, "corner", 101, 104, "corner", 103], "ccw")
+        [103, 104, 101, 102]
+    """
+    _check_heading(heading)
+    seen = list(places_seen)
+    if not seen:
+        raise ValueError("places_seen is empty: a lap ends at the robot's own office")
+    offices = []
+    for k, place in enumerate(seen):
+        if isinstance(place, Integral) and not isinstance(place, bool):
+            offices.append(int(place))
+        elif not (isinstance(place, str) and place == "corner"):
+            raise ValueError(f"places_seen[{k}] = {place!r}: each place is an int office "
+                             f"number or 'corner'")
+    last = seen[-1]
+    if isinstance(last, str):
+        raise ValueError(f"the lap ends at {last!r}: it must end at the robot's own office")
+    twice = sorted({o for o in offices if offices.count(o) > 1})
+    if twice:
+        raise ValueError(f"office(s) {twice} counted twice: one lap passes each office once")
+    me, others = offices[-1], offices[:-1]
+    return [me, *(others if heading == "cw" else reversed(others))]
+
+
 @dataclass(eq=False)
 class Node:
     """One place on the ring: ``name`` ("101", "A"), ``kind`` ("office" | "corner"),

@@ -26,6 +26,9 @@ from bard_lab.grading.synthetic import synthetic_trace
 from bard_lab.topomap import ring_distance
 
 NAMES = list(EXERCISES)
+#: Groups with only a handful of possible inputs (0 pulses as 0, 0.0 or a numpy 0; nine kinds
+#: of bad count), where the visible and hidden cases must share some.
+FEW_INPUTS = {"pulses_to_mm": ("zero", "bad")}
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -121,10 +124,113 @@ def test_visible_cases_are_named_then_randomised(name):
     cases = visible_cases(name)
     assert cases[: len(named)] == named and len(cases) > len(named)
     hidden = {repr(c.args) for c in hidden_bank(name, 0)}
-    shared = [c for c in cases[len(named):] if repr(c.args) in hidden]
+    shared = [c for c in cases[len(named):] if repr(c.args) in hidden
+              and c.group not in FEW_INPUTS.get(name, ())]
     assert len(shared) <= 3  # only tiny cases (a ring of one office) can coincide
 
 
 def test_unknown_exercise_is_a_clear_error():
     with pytest.raises(ValueError, match="unknown exercise 'plan_nxt'.*plan_next"):
         hidden_bank("plan_nxt")
+
+
+# ---- the exercises of lessons 1, 2, 4 and 6 ----------------------------------------------------
+NEW = ("pulses_to_mm", "fit_distance_curve", "build_ring", "next_step")
+
+
+@pytest.mark.parametrize("name", NEW)
+def test_new_banks_agree_with_the_reference_and_are_repeatable(name):
+    reference = exercise(name).reference()
+    bank = hidden_bank(name, seed=11)
+    for case in bank:
+        if isinstance(case.expected, Raises):
+            with pytest.raises(ValueError):
+                reference(*case.fresh_args())
+        else:
+            assert case.expected == reference(*case.fresh_args())
+    again = generate_cases(name, 11, len(bank) // len(exercise(name).groups))
+    assert [repr(c.args) for c in again] == [repr(c.args) for c in bank]
+
+
+def test_pulse_groups_hold_what_their_rule_says():
+    bank = hidden_bank("pulses_to_mm", 0)
+    for case in bank:
+        (pulses,) = case.args
+        if case.group == "forward":
+            assert type(pulses) is int and pulses > 0
+        if case.group == "backward":
+            assert type(pulses) is int and pulses < 0 and case.expected < 0
+        if case.group == "large":
+            assert 100_000 <= abs(pulses) <= 2**23 - 2
+        if case.group == "types":
+            assert type(pulses) is not int
+    kinds = {type(c.args[0]).__name__ for c in bank if c.group == "types"}
+    assert {"int64", "int32", "float"} <= kinds
+    reasons = {c.expected.reason.split(",")[0] for c in bank if c.group == "bad"}
+    assert reasons == {"pulses must be a number", "pulses must be finite"}
+
+
+def test_fit_groups_hold_what_their_rule_says():
+    import math
+
+    for case in hidden_bank("fit_distance_curve", 0):
+        readings, distances = case.args
+        if case.group == "bad":
+            continue
+        values = [float(r) for r in readings]
+        inside = [r for r in values if 0 < r < 1023]
+        if case.group == "ends":
+            assert len(inside) < len(values)  # some 0 or 1023 to leave out
+        else:
+            assert len(inside) == len(values)
+        if case.group == "two":
+            assert len(values) == 2
+        if case.group == "exact":
+            a, b = case.expected
+            for r, d in zip(values, distances, strict=True):
+                assert a + b * math.log(r) == pytest.approx(d, abs=1e-9)
+    containers = {type(c.args[0]).__name__ for c in hidden_bank("fit_distance_curve", 0)
+                  if c.group == "types"}
+    assert containers == {"tuple", "ndarray", "list"}
+
+
+def test_ring_groups_hold_what_their_rule_says():
+    bank = hidden_bank("build_ring", 0)
+    for case in bank:
+        lap, heading = case.args
+        if case.group == "bad":
+            continue
+        offices = [p for p in lap if p != "corner"]
+        assert case.expected[0] == offices[-1]  # Me first
+        if case.group in ("cw", "ccw"):
+            assert heading == case.group and len(offices) >= 3
+        if case.group == "me":
+            assert case.expected[0] != min(case.expected)
+        if case.group == "small":
+            assert len(offices) <= 2
+        if case.group == "large":
+            assert len(offices) >= 12
+    corner_laps = [c.args[0] for c in bank if c.group == "corners"]
+    assert any("corner" not in lap for lap in corner_laps)
+    assert any(lap[0] == "corner" for lap in corner_laps)
+
+
+def test_step_groups_hold_what_their_rule_says():
+    bank = hidden_bank("next_step", 0)
+    for case in bank:
+        if case.group == "bad":
+            continue
+        places, me, heading, target = case.args
+        place, action = case.expected
+        expect = {"pass": "pass", "turn": "turn", "arrive": "deliver", "here": "deliver"}
+        if case.group in expect:
+            assert action == expect[case.group]
+        if case.group == "here":
+            assert place == me == str(target)
+        if case.group == "ccw":
+            assert heading == "ccw"
+        if case.group == "wrap":
+            assert places.index(place) in (0, len(places) - 1)
+    assert any(not c.args[1].isdigit() for c in bank if c.group != "bad")  # Me at a corner
+    reasons = {c.expected.reason.split()[0] for c in bank if c.group == "bad"}
+    assert len(reasons) >= 5, reasons

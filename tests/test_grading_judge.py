@@ -143,3 +143,45 @@ def test_a_failing_import_in_a_notebook_is_reported_not_fatal():
     assert namespace["X"] == 1
     assert notes and notes[0][0] == "import not_a_real_package_xyz"
     assert "not_a_real_package_xyz" in notes[0][1]
+
+
+# ---- answers of the lesson 1, 2, 4 and 6 exercises ----------------------------------------------
+def test_a_distance_in_mm_is_a_float_within_the_tolerance():
+    case = make_case("pulses_to_mm", "forward", (1000,))
+    assert judge(case, ok(80.0)).passed and judge(case, ok(np.float64(80.0000001))).passed
+    assert not judge(case, ok(80.01)).passed
+    v = judge(case, ok(80))
+    assert not v.passed and "should be a float, got an integer" in v.message
+    assert "1000 pulses * 0.08 mm per pulse = 80.0 mm" in judge(case, ok(12.5)).message
+
+
+def test_a_curve_fit_is_judged_number_by_number():
+    case = make_case("fit_distance_curve", "two", ([500, 50], [20.0, 30.0]))
+    a, b = case.expected
+    assert judge(case, ok((a, b))).passed and judge(case, ok([a * (1 + 1e-9), b])).passed
+    v = judge(case, ok((a, b + 0.01)))
+    assert not v.passed and "b_mm = " in v.message and "a_mm" not in v.message.split(
+        "Problem:")[1].split(";")[0]
+    assert "line goes through both" in v.message
+    assert "a pair (a_mm, b_mm)" in judge(case, ok(a)).message
+
+
+def test_a_ring_answer_says_what_is_wrong_with_it():
+    case = make_case("build_ring", "ccw", ([102, "corner", 101, 104, "corner", 103], "ccw"))
+    assert case.expected == [103, 104, 101, 102]
+    assert judge(case, ok((103, np.int64(104), 101, 102))).passed
+    assert "the ring is always clockwise" in judge(case, ok([103, 102, 101, 104])).message
+    assert "starts at Me" in judge(case, ok([101, 102, 103, 104])).message
+    assert "corners are not offices" in judge(case, ok([103, "corner", 104])).message
+    assert "is a string ('103')" in judge(case, ok(["103", "104", "101", "102"])).message
+
+
+def test_a_step_answer_names_the_next_place_and_why():
+    places = ["101", "A", "102", "B", "103", "C", "104", "D"]
+    case = make_case("next_step", "wrap", (places, "D", "cw", 103))
+    assert case.expected == ("101", "pass")
+    assert judge(case, ok(["101", "pass"])).passed
+    v = judge(case, ok(("A", "turn")))
+    assert "the next place is '101'" in v.message and "wrapping" in v.message
+    assert "'pass', 'turn' or 'deliver'" in judge(case, ok(("101", "drive"))).message
+    assert "as a string" in judge(case, ok((101, "pass"))).message

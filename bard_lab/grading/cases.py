@@ -413,11 +413,311 @@ def _keep_detect(group: str, args: tuple) -> bool:
     return True
 
 
+# ---- pulses_to_mm --------------------------------------------------------------------------
+POSITION_MAX = 2**23 - 2  # khepera.POSITION_TARGET_MAX (the grader's cases stay within it)
+
+_BAD_PULSES = (True, False, "100", "", None, math.nan, math.inf, -math.inf, [100])
+
+
+def _gen_pulses(rng: np.random.Generator, group: str) -> tuple | None:
+    if group == "forward":
+        return (int(rng.integers(1, 20001)),)
+    if group == "backward":
+        return (-int(rng.integers(1, 20001)),)
+    if group == "zero":
+        return ([0, 0.0, np.int64(0)][int(rng.integers(0, 3))],)
+    if group == "large":
+        return (int(rng.integers(100_000, POSITION_MAX + 1)) * (1 if rng.random() < 0.5 else -1),)
+    if group == "types":
+        kind = int(rng.integers(0, 4))
+        count = int(rng.integers(-20000, 20001))
+        if kind == 0:
+            return (np.int64(count),)
+        if kind == 1:
+            return (np.int32(count),)
+        if kind == 2:
+            return (float(count) + float(rng.choice([0.25, 0.5, 0.75])),)
+        return (np.float64(count) / 4,)
+    value = _BAD_PULSES[int(rng.integers(0, len(_BAD_PULSES)))]
+    return (copy.copy(value),)
+
+
+def _keep_pulses(group: str, args: tuple) -> bool:
+    (pulses,) = args
+    if group == "bad":
+        return True
+    plain_int = type(pulses) is int
+    if group == "forward":
+        return plain_int and pulses > 0
+    if group == "backward":
+        return plain_int and pulses < 0
+    if group == "zero":
+        return pulses == 0
+    if group == "large":
+        return plain_int and 100_000 <= abs(pulses) <= POSITION_MAX
+    return not plain_int
+
+
+# ---- fit_distance_curve ----------------------------------------------------------------------
+def _sweep(rng: np.random.Generator, n: int) -> tuple[list[int], list[float]]:
+    """A simulated sweep: readings of a logistic IR step with noise, at distances 0..60 mm."""
+    gain = float(rng.uniform(1200, 4000))
+    d50, width = float(rng.uniform(18, 27)), float(rng.uniform(2.5, 4.5))
+    gaps = np.sort(rng.uniform(0, 60, n))
+    clean = gain / (1 + np.exp((gaps - d50) / width))
+    noisy = clean + rng.normal(0, 4 + 0.02 * clean)
+    readings = [int(x) for x in np.clip(np.round(noisy), 0, 1023)]
+    return readings, [round(float(g), 2) for g in gaps]
+
+
+def _usable(readings, distances) -> tuple[list, list]:
+    pairs = [(r, d) for r, d in zip(readings, distances, strict=True) if 0 < r < 1023]
+    return [r for r, _ in pairs], [d for _, d in pairs]
+
+
+def _curve(rng: np.random.Generator, n: int) -> tuple[list[int], list[float]]:
+    readings = sorted(int(x) for x in rng.choice(np.arange(5, 1020), size=n, replace=False))
+    b = -float(rng.uniform(2, 8))
+    a = -b * math.log(max(readings)) + float(rng.uniform(1, 20))
+    return readings, [a + b * math.log(r) for r in readings]
+
+
+def _gen_fit(rng: np.random.Generator, group: str) -> tuple | None:
+    if group == "exact":
+        return _curve(rng, int(rng.integers(3, 30)))
+    if group == "noisy":
+        return _usable(*_sweep(rng, int(rng.integers(20, 120))))
+    if group == "ends":
+        return _sweep(rng, int(rng.integers(10, 120)))
+    if group == "two":
+        readings, distances = _curve(rng, 2) if rng.random() < 0.5 else \
+            _usable(*_sweep(rng, 8))
+        return readings[:2], distances[:2]
+    if group == "types":
+        readings, distances = _usable(*_sweep(rng, int(rng.integers(10, 60))))
+        kind = int(rng.integers(0, 4))
+        if kind == 0:
+            return tuple(readings), tuple(distances)
+        if kind == 1:
+            return np.array(readings, dtype=np.int64), np.array(distances)
+        if kind == 2:  # means of two readings, whole-millimetre distances
+            return [r + 0.5 for r in readings], [int(round(d)) for d in distances]
+        return np.array(readings, dtype=float), [float(d) for d in distances]
+    return _bad_fit(rng, int(rng.integers(0, 10)))
+
+
+def _bad_fit(rng: np.random.Generator, kind: int) -> tuple:
+    readings, distances = _usable(*_sweep(rng, 40))
+    k = int(rng.integers(0, len(readings)))
+    if kind == 0:
+        return readings, distances[:-1]
+    if kind == 1:
+        readings[k] = -int(rng.integers(1, 50))
+    elif kind == 2:
+        readings[k] = 1023 + int(rng.integers(1, 500))
+    elif kind == 3:
+        readings[k] = math.nan
+    elif kind == 4:
+        readings[k] = str(readings[k])
+    elif kind == 5:
+        distances[k] = -float(rng.uniform(0.1, 10))
+    elif kind == 6:
+        distances[k] = float(rng.choice([math.inf, math.nan]))
+    elif kind == 7:  # one usable pair, the rest 0 or 1023
+        readings = [int(rng.choice([0, 1023])) for _ in readings]
+        readings[k] = int(rng.integers(1, 1023))
+    elif kind == 8:  # nothing at all
+        return [], []
+    else:
+        readings = [readings[k]] * len(readings)
+    return readings, distances
+
+
+def _keep_fit(group: str, args: tuple) -> bool:
+    readings, distances = args
+    values = [float(r) for r in readings] if group != "bad" else []
+    usable = [r for r in values if 0 < r < 1023]
+    if group == "bad":
+        return True
+    if len(usable) < 2 or np.ptp(np.log(usable)) < 0.5:
+        return False
+    if group == "ends":
+        return len(usable) < len(values)
+    if group == "two":
+        return len(values) == 2
+    return len(usable) == len(values)
+
+
+# ---- build_ring -------------------------------------------------------------------------------
+def _lap(rng: np.random.Generator, ring: list[int], me: int, heading: str,
+         corners: float = 0.5) -> list:
+    """The places passed going ``heading`` from ``me`` round ``ring`` back to ``me``."""
+    i, n = ring.index(me), len(ring)
+    step = 1 if heading == "cw" else -1
+    offices = [ring[(i + step * k) % n] for k in range(1, n + 1)]
+    lap: list = []
+    for office in offices:
+        lap += ["corner"] * int(rng.binomial(2, corners / 2))
+        lap.append(office)
+    return lap
+
+
+def _gen_build_ring(rng: np.random.Generator, group: str) -> tuple | None:
+    if group == "bad":
+        return _bad_lap(rng, int(rng.integers(0, 8)))
+    large = group == "large"
+    n = int(rng.integers(12, 41)) if large else (
+        int(rng.integers(1, 3)) if group == "small" else int(rng.integers(3, 11)))
+    ring = random_ring(rng, n, shuffled=large or group == "me" or rng.random() < 0.3)
+    me = int(rng.choice(ring))
+    heading = {"cw": "cw", "ccw": "ccw"}.get(group, _heading(rng))
+    density = float(rng.choice([0.0, 0.5, 1.5])) if group == "corners" else 0.7
+    return _lap(rng, ring, me, heading, density), heading
+
+
+def _bad_lap(rng: np.random.Generator, kind: int) -> tuple:
+    ring = random_ring(rng, int(rng.integers(3, 9)), shuffled=rng.random() < 0.3)
+    heading = _heading(rng)
+    lap = _lap(rng, ring, int(rng.choice(ring)), heading)
+    k = int(rng.integers(0, len(lap) - 1)) if len(lap) > 1 else 0
+    if kind == 0:
+        return [], heading
+    if kind == 1:
+        return lap, str(rng.choice(["north", "CW", "clockwise", ""]))
+    if kind == 2:
+        lap[k] = bool(rng.random() < 0.5)
+    elif kind == 3:
+        lap[k] = float(ring[0])
+    elif kind == 4:
+        lap[k] = str(rng.choice([str(ring[0]), "door", "Corner", "A"]))
+    elif kind == 5:
+        lap.append("corner")
+    elif kind == 6:
+        lap.insert(k, lap[-1])  # the robot's office counted before the lap's end
+    else:
+        offices = [p for p in lap[:-1] if p != "corner"]
+        lap.insert(int(rng.integers(0, len(lap))), int(rng.choice(offices)))
+    return lap, heading
+
+
+def _keep_build_ring(group: str, args: tuple) -> bool:
+    lap, heading = args
+    if group == "bad":
+        return True
+    offices = [p for p in lap if p != "corner"]
+    if group in ("cw", "ccw"):
+        return len(offices) >= 3
+    if group == "me":
+        ring = [offices[-1], *(offices[:-1] if heading == "cw" else offices[-2::-1])]
+        return ring[0] != min(ring) and len(ring) >= 3
+    if group == "corners":
+        pattern = ["c" if p == "corner" else "o" for p in lap]
+        alternating = pattern == ["c", "o"] * (len(lap) // 2)
+        return len(offices) >= 3 and not alternating
+    return True
+
+
+# ---- next_step -------------------------------------------------------------------------------
+_CORNER_NAMES = ("A", "B", "C", "D", "E", "F", "G", "H", "NE", "SW", "c1", "c2", "X7", "hall")
+
+
+def _map_places(rng: np.random.Generator, n: int, shuffled: bool, corners: float = 0.6) -> list:
+    names = iter(rng.permutation(np.array(_CORNER_NAMES + tuple(
+        f"K{k}" for k in range(60)))).tolist())
+    places: list[str] = []
+    for office in random_ring(rng, n, shuffled):
+        places.append(str(office))
+        places += [next(names) for _ in range(int(rng.binomial(2, corners / 2)))]
+    return places
+
+
+def _gen_next_step(rng: np.random.Generator, group: str) -> tuple | None:
+    if group == "bad":
+        return _bad_step(rng, int(rng.integers(0, 12)))
+    large = group == "large"
+    n = int(rng.integers(12, 41)) if large else int(rng.integers(2, 9))
+    places = _map_places(rng, n, shuffled=large or rng.random() < 0.3)
+    offices = [p for p in places if p.isdigit()]
+    heading = "ccw" if group == "ccw" else _heading(rng)
+    if group == "here":
+        target = int(rng.choice(offices))
+        return places, str(target), heading, target
+    me_i = int(rng.integers(0, len(places)))
+    if group == "wrap":
+        me_i = 0 if heading == "ccw" else len(places) - 1
+    me = places[me_i]
+    if group == "arrive":
+        after = places[(me_i + (1 if heading == "cw" else -1)) % len(places)]
+        if not after.isdigit():
+            return None
+        return places, me, heading, int(after)
+    return places, me, heading, int(rng.choice([o for o in offices if o != me] or offices))
+
+
+def _bad_step(rng: np.random.Generator, kind: int) -> tuple:
+    places = _map_places(rng, int(rng.integers(2, 7)), rng.random() < 0.3)
+    offices = [int(p) for p in places if p.isdigit()]
+    corners = [p for p in places if not p.isdigit()]
+    heading = _heading(rng)
+    me, target = str(rng.choice(places)), int(rng.choice(offices))
+    if kind == 0:
+        return [], me, heading, target
+    if kind == 1:
+        return [int(p) if p.isdigit() else p for p in places], me, heading, target
+    if kind == 2:
+        return places + [""], me, heading, target
+    if kind == 3:
+        return places + [str(rng.choice(places))], me, heading, target
+    if kind == 4:
+        names = corners or ["A"]
+        return names + ["Z"], names[0], heading, target
+    if kind == 5:
+        return places, str(max(offices) + int(rng.integers(1, 50))), heading, target
+    if kind == 6:
+        return places, int(rng.choice(offices)), heading, target
+    if kind == 7:
+        return places, me, str(rng.choice(["north", "CW", "clockwise", ""])), target
+    if kind == 8:
+        return places, me, heading, str(rng.choice(corners)) if corners else "A"
+    if kind == 9:
+        return places, me, heading, str(target)
+    if kind == 10:
+        return places, me, heading, max(offices) + int(rng.integers(1, 50))
+    return places, me, heading, True
+
+
+def _keep_next_step(group: str, args: tuple) -> bool:
+    places, me, heading, target = args
+    if group == "bad":
+        return True
+    i = places.index(me)
+    after = places[(i + (1 if heading == "cw" else -1)) % len(places)]
+    here = me == str(target)
+    if group == "pass":
+        return not here and after.isdigit() and after != str(target)
+    if group == "turn":
+        return not here and not after.isdigit()
+    if group == "arrive":
+        return not here and after == str(target)
+    if group == "here":
+        return here
+    if group == "ccw":
+        return not here and len(places) > 2 and heading == "ccw"
+    if group == "wrap":
+        return not here and len(places) > 2 and (
+            (heading == "cw" and i == len(places) - 1) or (heading == "ccw" and i == 0))
+    return not here
+
+
 _GENERATORS = {
     "plan_next": (_gen_plan_next, _keep_plan_next),
     "plan_route": (_gen_plan_route, _keep_plan_route),
     "ring_distance": (_gen_ring_distance, _keep_ring_distance),
     "detect_openings": (_gen_detect, _keep_detect),
+    "pulses_to_mm": (_gen_pulses, _keep_pulses),
+    "fit_distance_curve": (_gen_fit, _keep_fit),
+    "build_ring": (_gen_build_ring, _keep_build_ring),
+    "next_step": (_gen_next_step, _keep_next_step),
 }
 
 
@@ -476,6 +776,7 @@ def hidden_bank(name: str, seed: int | str = DEFAULT_SEED, size: int = BANK_SIZE
 
 # ---- visible, named cases -------------------------------------------------------------------
 RING4 = [101, 102, 103, 104]
+BARD_PLACES = ["101", "A", "102", "B", "103", "C", "104", "D"]
 
 _NAMED: dict[str, list[tuple[str, str, tuple]]] = {
     "plan_next": [
@@ -528,6 +829,69 @@ _NAMED: dict[str, list[tuple[str, str, tuple]]] = {
         ("bad", "a negative threshold", ([500, 400], -1, None)),
         ("bad", "a threshold that is not a number", ([500, 400], math.nan, None)),
         ("bad", "an infinite rearm", ([500, 400], 100, math.inf)),
+    ],
+    "pulses_to_mm": [
+        ("forward", "1000 pulses", (1000,)),
+        ("forward", "one pulse", (1,)),
+        ("backward", "25 pulses backwards", (-25,)),
+        ("zero", "no pulses", (0,)),
+        ("large", "the end of the position range", (8388606,)),
+        ("types", "a numpy integer", (np.int64(125),)),
+        ("types", "a float (a mean of two counts)", (12.5,)),
+        ("bad", "a bool", (True,)),
+        ("bad", "a string", ("100",)),
+        ("bad", "nan", (math.nan,)),
+    ],
+    "fit_distance_curve": [
+        ("exact", "two points per e-fold, 4 mm apart",
+         ([1000, 100, 10], [10.0, 10.0 + 4 * math.log(10), 10.0 + 8 * math.log(10)])),
+        ("noisy", "a short sweep", ([800, 400, 200, 100], [20.0, 22.5, 25.0, 27.5])),
+        ("ends", "saturated and empty readings left out",
+         ([1023, 1023, 800, 400, 200, 100, 0, 0], [5.0, 10.0, 20.0, 22.5, 25.0, 27.5, 40.0,
+                                                   50.0])),
+        ("two", "the line through two points", ([500, 50], [20.0, 30.0])),
+        ("types", "tuples", ((600, 300, 150), (21.0, 23.0, 25.5))),
+        ("types", "numpy arrays", (np.array([900, 90, 9]), np.array([12.0, 20.0, 29.0]))),
+        ("bad", "different lengths", ([800, 400, 200], [20.0, 22.5])),
+        ("bad", "a reading above 1023", ([800, 2000], [20.0, 10.0])),
+        ("bad", "a negative distance", ([800, 400], [20.0, -1.0])),
+        ("bad", "only one pair left", ([1023, 500, 0], [5.0, 20.0, 50.0])),
+        ("bad", "all readings equal", ([300, 300, 300], [20.0, 21.0, 22.0])),
+    ],
+    "build_ring": [
+        ("cw", "the BARD suite from 101, clockwise",
+         (["corner", 102, "corner", 103, "corner", 104, "corner", 101], "cw")),
+        ("ccw", "the BARD suite from 103, counter-clockwise",
+         (["corner", 102, "corner", 101, "corner", 104, "corner", 103], "ccw")),
+        ("me", "the lap ends at 7", ([3, 9, "corner", 5, 12, 7], "cw")),
+        ("corners", "two corners in a row, none elsewhere",
+         ([102, "corner", "corner", 103, 104, 101], "cw")),
+        ("corners", "no corners at all", ([104, 103, 102, 101], "ccw")),
+        ("small", "one office", (["corner", "corner", 101], "cw")),
+        ("small", "two offices, counter-clockwise", ([202, "corner", 201], "ccw")),
+        ("bad", "an empty lap", ([], "cw")),
+        ("bad", "office 102 as a string", (["corner", "102", 101], "cw")),
+        ("bad", "the lap ends at a corner", ([102, 101, "corner"], "cw")),
+        ("bad", "office 102 counted twice", ([102, "corner", 102, 101], "cw")),
+        ("bad", "heading 'north'", ([102, 101], "north")),
+    ],
+    "next_step": [
+        ("turn", "from 103 clockwise: corner C",
+         (BARD_PLACES, "103", "cw", 101)),
+        ("pass", "from C clockwise, going to 101: pass 104",
+         (BARD_PLACES, "C", "cw", 101)),
+        ("arrive", "from C clockwise, going to 104: deliver",
+         (BARD_PLACES, "C", "cw", 104)),
+        ("here", "already at 102", (BARD_PLACES, "102", "ccw", 102)),
+        ("ccw", "from 103 counter-clockwise: corner B", (BARD_PLACES, "103", "ccw", 101)),
+        ("wrap", "from D clockwise comes 101", (BARD_PLACES, "D", "cw", 101)),
+        ("wrap", "from 101 counter-clockwise comes D", (BARD_PLACES, "101", "ccw", 103)),
+        ("large", "no corners, shuffled", (["7", "3", "12", "9"], "12", "cw", 7)),
+        ("bad", "me is not on the map", (BARD_PLACES, "105", "cw", 101)),
+        ("bad", "target is a corner", (BARD_PLACES, "101", "cw", "A")),
+        ("bad", "target as a string", (BARD_PLACES, "101", "cw", "102")),
+        ("bad", "heading 'north'", (BARD_PLACES, "101", "north", 102)),
+        ("bad", "place A twice", (BARD_PLACES + ["A"], "101", "cw", 102)),
     ],
 }
 

@@ -2,7 +2,8 @@
 
 Each exercise has a few *test groups* (one Gradescope test each), one per rule or situation of
 its contract, so a failure says which rule was missed. Expected answers come from the kit's
-reference solutions (:mod:`bard_lab.planner`, :mod:`bard_lab.topomap`, :mod:`bard_lab.detect`),
+reference solutions (:mod:`bard_lab.planner`, :mod:`bard_lab.topomap`, :mod:`bard_lab.detect`,
+:mod:`bard_lab.khepera`, :mod:`bard_lab.ir_curve`, :mod:`bard_lab.mission`),
 run in the grading process only; the ``explain_*`` functions here derive, independently, which
 rule applies and say why in words a student understands.
 
@@ -51,18 +52,11 @@ class Exercise:
         raise KeyError(f"{self.name} has no test group {key!r}")
 
     def reference(self) -> Callable[..., Any]:
-        """The kit's reference solution (imported on first use)."""
-        if self.name in ("plan_next", "plan_route"):
-            from .. import planner
+        """The kit's reference solution: ``reference_module``'s function of the same name
+        (imported on first use)."""
+        from importlib import import_module
 
-            return getattr(planner, self.name)
-        if self.name == "ring_distance":
-            from ..topomap import ring_distance
-
-            return ring_distance
-        from ..detect import detect_openings
-
-        return detect_openings
+        return getattr(import_module(self.reference_module), self.name)
 
 
 _BAD = Group(
@@ -136,6 +130,81 @@ EXERCISES: dict[str, Exercise] = {
         Group("bad", "bad input raises ValueError", "A negative threshold, or a threshold or "
               "rearm that is not finite (nan, inf), raises ValueError."),
     ), reference_module="bard_lab.detect"),
+    "pulses_to_mm": Exercise("pulses_to_mm", ("pulses",), 10, (
+        Group("forward", "forward counts", "One encoder pulse is 0.08 mm "
+              "(khepera.MM_PER_PULSE): return pulses * 0.08 as a float, within 1e-6 mm."),
+        Group("backward", "backward (negative) counts", "A negative count means the wheel "
+              "turned backwards: the distance is negative too."),
+        Group("zero", "zero pulses", "0 pulses is 0.0 mm."),
+        Group("large", "large counts", "Counts up to the Khepera's position range "
+              "(+-8388606 pulses) convert the same way, within 1e-6 mm."),
+        Group("types", "numpy numbers and floats", "Any real number is a count: numpy "
+              "integers (as from an array of wheel counts) and floats (a mean of counts) too."),
+        Group("bad", "bad input raises ValueError", "A bool, a string, None, nan or an "
+              "infinity raises ValueError with a message naming the problem."),
+    ), reference_module="bard_lab.khepera"),
+    "fit_distance_curve": Exercise("fit_distance_curve", ("readings", "distances_mm"), 20, (
+        Group("exact", "points on a curve", "Return (a_mm, b_mm) of distance_mm = a_mm + "
+              "b_mm * ln(reading): for pairs exactly on such a curve, its a_mm and b_mm. Each "
+              "number is judged within 1e-6 * max(1, |expected|)."),
+        Group("noisy", "a noisy sweep", "Otherwise the ordinary least-squares line in x = "
+              "ln(reading): b_mm = sum((x - mean x) * (d - mean d)) / sum((x - mean x) ** 2), "
+              "a_mm = mean d - b_mm * mean x."),
+        Group("ends", "readings of 0 and 1023 are left out", "Pairs whose reading is 0 "
+              "(nothing in view) or 1023 (saturated) are left out of the fit."),
+        Group("two", "two pairs", "With two pairs left, the line goes through both."),
+        Group("types", "tuples, numpy arrays, floats", "readings and distances_mm may be "
+              "lists, tuples or numpy arrays, of ints or floats."),
+        Group("bad", "bad input raises ValueError", "Bad input must raise ValueError with a "
+              "message naming the problem: the two of different lengths, a reading that is "
+              "not a number in 0..1023 (negative, above 1023, nan, a string), a distance "
+              "that is negative or not finite, fewer than two pairs left after leaving out "
+              "0 and 1023, all the readings left equal."),
+    ), reference_module="bard_lab.ir_curve"),
+    "build_ring": Exercise("build_ring", ("places_seen", "heading"), 20, (
+        Group("cw", "a clockwise lap", "places_seen lists each place passed on one lap from "
+              "the robot's office back to it (an int office number, or 'corner'); its last "
+              "item is the robot's office (Me). On a 'cw' lap the ring is Me, then the other "
+              "offices in the order seen."),
+        Group("ccw", "a counter-clockwise lap", "On a 'ccw' lap the ring is Me, then the "
+              "other offices in the reverse of the order seen (the ring is always clockwise)."),
+        Group("me", "the ring starts at Me", "The ring starts at the office the lap ended "
+              "at, whatever the office numbers (not the smallest one, not the first seen)."),
+        Group("corners", "corners are left out", "Corners are not offices: leave them out, "
+              "wherever they are (several in a row, at the start, none at all)."),
+        Group("small", "one or two offices", "A lap past one office only ([..., 101]) gives "
+              "[101]; with two offices both headings give the same ring."),
+        Group("large", "large laps", "Office numbers need not be in order or consecutive; "
+              "laps of up to 40 offices."),
+        Group("bad", "bad input raises ValueError", "Bad input must raise ValueError with a "
+              "message naming the problem: an empty lap, a heading other than 'cw'/'ccw', an "
+              "item that is neither an int office number nor 'corner' (a bool, a float, a "
+              "string such as '102' or 'door'), a lap that does not end at an office, an "
+              "office counted twice."),
+    ), reference_module="bard_lab.topomap"),
+    "next_step": Exercise("next_step", ("places", "me", "heading", "target"), 20, (
+        Group("pass", "another office next: pass", "places are the map's place names "
+              "clockwise (offices are digit strings such as '101', corners any other name). "
+              "Return (the next place's name, the action); if the next place is an office "
+              "other than target, the action is 'pass'."),
+        Group("turn", "a corner next: turn", "If the next place is a corner, the action is "
+              "'turn'."),
+        Group("arrive", "the target next: deliver", "If the next place is the target office "
+              "(target is its number, an int), the action is 'deliver'."),
+        Group("here", "already at the target", "If Me is already at the target office, "
+              "return (me, 'deliver'): nothing to drive."),
+        Group("ccw", "going counter-clockwise", "Going 'cw' the next place is the one after "
+              "me in the list; going 'ccw' the one before it."),
+        Group("wrap", "the ring wraps round", "The ring is circular: after the list's last "
+              "place comes its first (and before the first, the last). Me may be a corner."),
+        Group("large", "large maps", "Maps of up to 40 offices, office numbers in any order, "
+              "corners with any names."),
+        Group("bad", "bad input raises ValueError", "Bad input must raise ValueError with a "
+              "message naming the problem: no places, a place that is not a non-empty "
+              "string, a place repeated, no office on the map, me not on the map, a heading "
+              "other than 'cw'/'ccw', a target that is not an int office number of the map "
+              "(a corner's name, '102' as a string, a number not on the map)."),
+    ), reference_module="bard_lab.mission"),
 }
 
 

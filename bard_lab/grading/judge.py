@@ -163,6 +163,83 @@ def read_indices(desc: Any) -> tuple[list[int] | None, str]:
     return out, ""
 
 
+def _number_of(desc: Any, what: str, floats_only: bool = False) -> tuple[float | None, str]:
+    """A real number from a description (int or float, numpy ones too; never a bool)."""
+    t = desc.get("t") if isinstance(desc, dict) else None
+    if t == "float":
+        try:
+            return float(desc["v"]), ""
+        except (TypeError, ValueError):
+            return None, f"{what} could not be read as a number: {show(desc)}"
+    if t == "int" and not desc.get("big") and not floats_only:
+        return float(desc["v"]), ""
+    if t == "int" and floats_only:
+        return None, f"{what} should be a float, got an integer: {show(desc)}"
+    if t == "str":
+        return None, f"{what} is a string ({show(desc)}); return a number"
+    return None, f"{what} should be a number, got {_kind(desc)}: {show(desc)}"
+
+
+def close(got: float, expected: float, rel: float) -> bool:
+    """``got`` within ``rel * max(1, |expected|)`` of ``expected`` (nan never is)."""
+    return abs(got - expected) <= rel * max(1.0, abs(expected))
+
+
+PULSE_TOLERANCE_MM = 1e-6
+FIT_TOLERANCE = 1e-6  # relative, with a floor of 1 (so absolute for small numbers)
+
+
+def read_mm(desc: Any) -> tuple[float | None, str]:
+    """A distance in mm as a float (python or numpy)."""
+    return _number_of(desc, "the distance", floats_only=True)
+
+
+def read_fit(desc: Any) -> tuple[tuple[float, float] | None, str]:
+    """(a_mm, b_mm) from a returned pair of numbers."""
+    items, problem = _items(desc, 2, "a pair (a_mm, b_mm)")
+    if items is None:
+        return None, problem
+    out = []
+    for item, name in zip(items, ("a_mm", "b_mm"), strict=True):
+        value, problem = _number_of(item, name)
+        if value is None:
+            return None, problem
+        out.append(value)
+    return (out[0], out[1]), ""
+
+
+def read_offices(desc: Any) -> tuple[list[int] | None, str]:
+    """A list of office numbers (a list or a tuple of integers)."""
+    items, problem = _items(desc, None, "a list of office numbers")
+    if items is None:
+        return None, problem
+    out = []
+    for k, item in enumerate(items):
+        if isinstance(item, dict) and item.get("t") == "str" and item.get("v") == "corner":
+            return None, (f"item {k} is 'corner': corners are not offices, leave them out "
+                          f"of the ring")
+        value, problem = _int_of(item, f"item {k}")
+        if value is None:
+            return None, problem
+        out.append(value)
+    return out, ""
+
+
+def read_step(desc: Any) -> tuple[tuple[str, str] | None, str]:
+    """(place name, action) from a returned pair of strings."""
+    items, problem = _items(desc, 2, "a pair (place, action)")
+    if items is None:
+        return None, problem
+    place, action = items
+    if not (isinstance(place, dict) and place.get("t") == "str"):
+        return None, (f"the place should be its name as a string (such as '101' or 'A'), "
+                      f"got {_kind(place)}: {show(place)}")
+    if not (isinstance(action, dict) and action.get("t") == "str"
+            and action.get("v") in ("pass", "turn", "deliver")):
+        return None, f"the action should be 'pass', 'turn' or 'deliver', got {show(action)}"
+    return (place["v"], action["v"]), ""
+
+
 # ---- situations and explanations -----------------------------------------------------------
 def situation(case: Case) -> str:
     """The case's inputs, in words."""
@@ -188,7 +265,43 @@ def _why(case: Case) -> str:
         cw, ccw = case.expected
         return (f"going clockwise (along the list, wrapping from its end to its start) takes "
                 f"{cw}, counter-clockwise {ccw}; the two add up to len(ring) = {len(ring)}")
+    if name == "pulses_to_mm":
+        (pulses,) = case.args
+        return (f"{pulses!r} pulses * 0.08 mm per pulse = {case.expected!r} mm "
+                f"(within {PULSE_TOLERANCE_MM:g} mm)")
+    if name == "build_ring":
+        return _ring_why(*case.args)
+    if name == "next_step":
+        return _step_why(*case.args)
     return exercise(name).group(case.group).rule
+
+
+def _ring_why(places_seen: list, heading: str) -> str:
+    offices = [p for p in places_seen if p != "corner"]
+    me = offices[-1]
+    order = ("clockwise, so the other offices follow in the order seen" if heading == "cw"
+             else "counter-clockwise, so the other offices follow in the reverse of the "
+                  "order seen")
+    return (f"the lap ended at {me}, the robot's office (Me), so the ring starts there; the "
+            f"lap went {order}; corners are left out")
+
+
+def _step_why(places: list, me: str, heading: str, target: int) -> str:
+    if me == str(target):
+        return f"Me is already at the target {target}: nothing to drive, deliver here"
+    i = places.index(me)
+    j = (i + (1 if heading == "cw" else -1)) % len(places)
+    after = places[j]
+    where = ("after" if heading == "cw" else "before") + f" {me!r} in the list"
+    if (heading == "cw" and j < i) or (heading == "ccw" and j > i):
+        where += " (wrapping round the list's end)"
+    if after == str(target):
+        what = "it is the target office, so 'deliver'"
+    elif after.isdigit():
+        what = f"it is office {after}, not the target {target}, so 'pass'"
+    else:
+        what = "it is a corner, so 'turn'"
+    return f"going {heading!r}, the next place is {after!r}, the one {where}; {what}"
 
 
 def _route_message(case: Case, got: list[tuple[int, str]]) -> str:
@@ -306,12 +419,48 @@ def _compare(case: Case, desc: Any) -> tuple[str, bool]:
         if plans == [tuple(x) for x in expected]:
             return "", True
         return _route_message(case, plans), False
+    if name == "pulses_to_mm":
+        mm, problem = read_mm(desc)
+        return problem, mm is not None and close(mm, expected, PULSE_TOLERANCE_MM)
+    if name == "fit_distance_curve":
+        fit, problem = read_fit(desc)
+        if fit is None:
+            return problem, False
+        wrong = [f"{n} = {g!r} is not within {FIT_TOLERANCE:g} * max(1, |{e!r}|) of {e!r}"
+                 for n, g, e in zip(("a_mm", "b_mm"), fit, expected, strict=True)
+                 if not close(g, e, FIT_TOLERANCE)]
+        if wrong:
+            wrong.append(exercise(name).group(case.group).rule)
+        return "; ".join(wrong), not wrong
+    if name == "build_ring":
+        ring, problem = read_offices(desc)
+        if ring is None:
+            return problem, False
+        return _ring_problem(ring, list(expected)), ring == list(expected)
+    if name == "next_step":
+        step, problem = read_step(desc)
+        return problem, step == tuple(expected)
     got, problem = read_indices(desc)
     if got is None:
         return problem, False
     if got == list(expected):
         return "", True
     return _detector_message(case, got), False
+
+
+def _ring_problem(ring: list[int], expected: list[int]) -> str:
+    """What a wrong ring most likely got wrong ('' when nothing specific)."""
+    if ring == expected:
+        return ""
+    if sorted(ring) != sorted(expected):
+        return (f"the ring should hold each office seen exactly once: {sorted(expected)}, "
+                f"got {sorted(ring)}")
+    if not ring or ring[0] != expected[0]:
+        return (f"the ring starts at Me, the office the lap ended at ({expected[0]}), "
+                f"not {ring[0] if ring else 'nothing'}")
+    if ring == [expected[0], *expected[:0:-1]]:
+        return "the right offices the wrong way round: the ring is always clockwise"
+    return ""
 
 
 def _not_answered(case: Case, outcome: CallResult) -> Verdict:

@@ -2,7 +2,8 @@
 
 Given a case the student's function fails, try smaller variants (fewer offices on the ring,
 fewer destinations, fewer messages, office numbers renamed 101, 102, ...; for the detector a
-shorter trace) and keep any that still fails, until none does or the budget of calls runs
+shorter trace; fewer pairs for a curve fit, fewer places for a lap or a map, a count nearer
+0) and keep any that still fails, until none does or the budget of calls runs
 out. Each variant's expected answer comes from the reference solution again, and a variant
 must stay in the same class (good input stays good, bad input stays bad) and still exercise
 its test group's rule (a rule-4 tie stays a rule-4 tie).
@@ -18,6 +19,7 @@ Example:
 
 from __future__ import annotations
 
+import math
 import time
 from collections import Counter
 from collections.abc import Callable, Iterator
@@ -91,7 +93,53 @@ def _trace_variants(args: tuple) -> Iterator[tuple]:
         yield values, threshold, rearm
 
 
+def _pulses_variants(args: tuple) -> Iterator[tuple]:
+    (pulses,) = args
+    if isinstance(pulses, bool) or not isinstance(pulses, (int, float)) or pulses != pulses:
+        return
+    if pulses in (math.inf, -math.inf):
+        return
+    sign = 1 if pulses > 0 else -1
+    for smaller in (sign, sign * 10, sign * 100_000, int(pulses / 10)):
+        if abs(smaller) < abs(pulses):
+            yield (type(pulses)(smaller),)
+
+
+def _pairs_variants(args: tuple) -> Iterator[tuple]:
+    readings, distances = (list(x.tolist() if hasattr(x, "tolist") else x) for x in args)
+    n = len(readings)
+    if n != len(distances):
+        return
+    size = n // 2
+    while size >= 1:
+        for start in range(0, n - size + 1, size):
+            yield (readings[:start] + readings[start + size:],
+                   distances[:start] + distances[start + size:])
+        size //= 2
+
+
+def _lap_variants(args: tuple) -> Iterator[tuple]:
+    lap, heading = args
+    lap = list(lap)
+    for k in range(len(lap) - 1):
+        yield lap[:k] + lap[k + 1:], heading
+
+
+def _step_variants(args: tuple) -> Iterator[tuple]:
+    places, me, heading, target = args
+    places = list(places)
+    for k, place in enumerate(places):
+        if place not in (me, str(target)):
+            yield places[:k] + places[k + 1:], me, heading, target
+
+
+_OTHER_VARIANTS = {"pulses_to_mm": _pulses_variants, "fit_distance_curve": _pairs_variants,
+                   "build_ring": _lap_variants, "next_step": _step_variants}
+
+
 def _variants(case: Case) -> Iterator[tuple]:
+    if case.exercise in _OTHER_VARIANTS:
+        return _OTHER_VARIANTS[case.exercise](case.args)
     if case.exercise in ("plan_next", "plan_route"):
         return _planner_variants(case.args)
     if case.exercise == "ring_distance":
