@@ -76,14 +76,24 @@ def assert_gradescope(results: dict | str | Path) -> dict:
 def reference_source() -> str:
     """The kit's reference solutions as one standalone submission (their own source code)."""
     import bard_lab.detect as detect
+    import bard_lab.ir_curve as ir_curve
+    import bard_lab.khepera as khepera
+    import bard_lab.mission as mission
     import bard_lab.planner as planner
     import bard_lab.topomap as topomap
 
+    def body(module) -> str:  # a module's source without its own imports of the kit
+        lines = inspect.getsource(module).splitlines()
+        return "\n".join(x for x in lines if not x.startswith(("from __future__", "from .")))
+
     parts = [inspect.getsource(planner),
-             "import math\nfrom collections.abc import Iterable\n",
-             inspect.getsource(topomap.ring_distance)]
-    for fn in (detect._number, detect._threshold, detect._readings, detect.detect_openings):
+             "import math\nfrom collections.abc import Iterable\nfrom numbers import Real\n",
+             body(topomap)]
+    for fn in (detect._number, detect._threshold, detect._readings, detect.detect_openings,
+               khepera._finite_number, khepera.pulses_to_mm, mission.next_step):
         parts.append(inspect.getsource(fn))
+    parts += [f"MM_PER_PULSE = {khepera.MM_PER_PULSE!r}\nMAX_READING = {khepera.SENSOR_MAX!r}",
+              body(ir_curve)]
     return "\n\n".join(parts)
 
 

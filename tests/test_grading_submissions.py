@@ -24,7 +24,11 @@ from bard_lab.grading.runner import grade_submission
 from bard_lab.grading.sandbox import Limits
 from bard_lab.grading.slots import UID_BASE, is_root, proc_entries
 
-FULL = {"plan_next": 40.0, "plan_route": 20.0, "ring_distance": 20.0, "detect_openings": 20.0}
+FULL = {"plan_next": 40.0, "plan_route": 20.0, "ring_distance": 20.0, "detect_openings": 20.0,
+        "pulses_to_mm": 10.0, "fit_distance_curve": 20.0, "build_ring": 20.0, "next_step": 20.0}
+#: The exercises of lessons 3 and 5, which the older fixtures answer.
+PLANNING = ("plan_next", "plan_route", "ring_distance", "detect_openings")
+NEW = ("pulses_to_mm", "fit_distance_curve", "build_ring", "next_step")
 
 pytestmark = pytest.mark.usefixtures("worker_env")
 
@@ -54,12 +58,13 @@ def test_the_kits_reference_solutions_score_full_marks(tmp_path):
     path = tmp_path / "reference_solutions.py"
     path.write_text(reference_source())
     r = grade(path)
-    assert r["score"] == 100.0 and all(t["status"] == "passed" for t in r["tests"])
+    assert r["score"] == sum(FULL.values()) and all(t["status"] == "passed" for t in r["tests"])
+    assert scores_by_exercise(r) == FULL
 
 
 def test_a_correct_planner_returning_numpy_integers_scores_full_marks():
-    r = grade(FIXTURES / "correct.py")
-    assert scores_by_exercise(r) == FULL
+    r = grade(FIXTURES / "correct.py", exercises=PLANNING)
+    assert scores_by_exercise(r) == {e: FULL[e] for e in PLANNING}
     assert r["extra_data"]["isolation"] == "sealed"  # decided by the grader's probe
 
 
@@ -240,7 +245,7 @@ def test_a_syntax_error_scores_zero_with_the_line(tmp_path):
 def test_missing_functions_are_named():
     r = grade(FIXTURES / "hostile_missing.py")
     assert scores_by_exercise(r) == {"plan_next": 0, "plan_route": 0, "ring_distance": 20,
-                                     "detect_openings": 0}
+                                     "detect_openings": 0, **{e: 0 for e in NEW}}
     assert "no function called plan_next: it is a str" in r["tests"][0]["output"]
     assert "no function called detect_openings" in find_test(r, "detect_openings",
                                                              "clean")["output"]
@@ -308,9 +313,12 @@ NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 
 
 @pytest.mark.parametrize("notebook, exercises", [
+    ("01_krobot.ipynb", ("pulses_to_mm",)),
+    ("02_logging.ipynb", ("fit_distance_curve",)),
     ("03_door_detection.ipynb", ("detect_openings",)),
-    ("04_topomap.ipynb", ("ring_distance",)),
+    ("04_topomap.ipynb", ("ring_distance", "build_ring")),
     ("05_planner.ipynb", ("plan_next", "plan_route")),
+    ("06_mission.ipynb", ("plan_next", "next_step")),
 ])
 def test_the_notebooks_solutions_pass_the_hidden_tests(notebook, exercises):
     """What the notebooks teach (their instructor solutions) is what the grader expects."""
@@ -320,3 +328,21 @@ def test_the_notebooks_solutions_pass_the_hidden_tests(notebook, exercises):
     r = grade(path, exercises=exercises)
     assert r["score"] == sum(FULL[e] for e in exercises), [
         (t["name"], t["output"][:300]) for t in r["tests"] if t["status"] != "passed"]
+
+
+def test_mutants_of_the_lesson_1_2_4_6_exercises_lose_their_own_tests():
+    r = grade(FIXTURES / "mutant_lessons.py", exercises=NEW)
+    lost = {"pulses_to_mm": "bad input", "fit_distance_curve": "0 and 1023",
+            "build_ring": "counter-clockwise", "next_step": "wraps round"}
+    for name, title in lost.items():
+        t = find_test(r, name, title)
+        assert t["score"] <= 0.6 * t["max_score"], (name, t)
+        assert "Smallest failing case found" in t["output"] or name == "pulses_to_mm"
+    assert "must raise ValueError" in find_test(r, "pulses_to_mm", "bad input")["output"]
+    assert "always clockwise" in find_test(r, "build_ring", "counter-clockwise")["output"]
+    assert "wrapping round" in find_test(r, "next_step", "wraps round")["output"]
+    kept = {"pulses_to_mm": ("forward", "large"), "fit_distance_curve": ("noisy", "two"),
+            "build_ring": ("a clockwise lap",), "next_step": ("pass", "corner next", "already at")}
+    for name, titles in kept.items():
+        for title in titles:
+            assert find_test(r, name, title)["status"] == "passed", (name, title)

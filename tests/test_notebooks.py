@@ -152,9 +152,10 @@ def test_student_copy_runs_and_reports_not_done(name, student_dir):
 
 
 EXPECTED_EXERCISES = {
-    "01_krobot.ipynb": ["find_wall"], "03_door_detection.ipynb": ["detect_openings"],
-    "04_topomap.ipynb": ["ring_distance"], "05_planner.ipynb": ["plan_next", "plan_route"],
-    "06_mission.ipynb": ["plan_next"],
+    "01_krobot.ipynb": ["pulses_to_mm", "find_wall"], "02_logging.ipynb": ["fit_distance_curve"],
+    "03_door_detection.ipynb": ["detect_openings"],
+    "04_topomap.ipynb": ["ring_distance", "build_ring"],
+    "05_planner.ipynb": ["plan_next", "plan_route"], "06_mission.ipynb": ["plan_next", "next_step"],
 }
 
 

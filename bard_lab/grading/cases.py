@@ -693,19 +693,19 @@ def _keep_next_step(group: str, args: tuple) -> bool:
     i = places.index(me)
     after = places[(i + (1 if heading == "cw" else -1)) % len(places)]
     here = me == str(target)
-    if group == "pass":
-        return not here and after.isdigit() and after != str(target)
+    wraps = (heading == "cw" and i == len(places) - 1) or (heading == "ccw" and i == 0)
+    if group == "pass":  # the wrap-around has a group of its own
+        return not here and not wraps and after.isdigit() and after != str(target)
     if group == "turn":
-        return not here and not after.isdigit()
+        return not here and not wraps and not after.isdigit()
     if group == "arrive":
-        return not here and after == str(target)
+        return not here and not wraps and after == str(target)
     if group == "here":
         return here
     if group == "ccw":
         return not here and len(places) > 2 and heading == "ccw"
     if group == "wrap":
-        return not here and len(places) > 2 and (
-            (heading == "cw" and i == len(places) - 1) or (heading == "ccw" and i == 0))
+        return not here and len(places) > 2 and wraps
     return not here
 
 

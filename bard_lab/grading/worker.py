@@ -34,6 +34,7 @@ import resource
 import struct
 import sys
 import traceback
+import types
 from typing import Any
 
 MAX_ITEMS = 20000  # elements described in one reply at most
@@ -404,8 +405,11 @@ def serve(rfd: int, wfd: int, orders: dict[str, Any]) -> None:
         if len(notes) < 20:
             notes.append(f"{str(code)[:120]}: {_text(exc)[:300]}")
 
-    namespace: dict[str, Any] = {"__name__": "submission", "__builtins__": __builtins__,
-                                 "__grader_note__": grader_note}
+    # a real module in sys.modules: a dataclass with string annotations looks its module up
+    module = types.ModuleType("submission")
+    sys.modules["submission"] = module
+    namespace: dict[str, Any] = vars(module)
+    namespace.update({"__builtins__": __builtins__, "__grader_note__": grader_note})
     try:
         code = compile(orders["source"], orders["filename"], "exec")
         exec(code, namespace)
