@@ -107,7 +107,8 @@ def main() -> int:
         if hog is not None:
             hog.terminate()
     rates = sorted(r["rate"] for r in runs)
-    print(f"graded {runs[0]['n']} submissions ({cases} hidden cases each, 4 exercises) with "
+    print(f"graded {runs[0]['n']} submissions ({cases} hidden cases each, "
+          f"{len(EXERCISES)} exercises) with "
           f"{jobs} jobs on {os.cpu_count()} cores, isolation {setup.level}, "
           f"{'one core loaded' if args.load else 'no extra load'}; load average before: "
           f"{os.getloadavg()[0]:.2f}")
