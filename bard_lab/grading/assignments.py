@@ -40,14 +40,18 @@ class Assignment:
 
 
 ASSIGNMENTS: dict[str, Assignment] = {a.name: a for a in (
-    Assignment("lesson1", 1, "01_krobot.ipynb", "the kRobot interface", {}),
-    Assignment("lesson2", 2, "02_logging.ipynb", "sensor logging", {}),
+    Assignment("lesson1", 1, "01_krobot.ipynb", "the kRobot interface",
+               {"pulses_to_mm": 100.0}),
+    Assignment("lesson2", 2, "02_logging.ipynb", "sensor logging",
+               {"fit_distance_curve": 100.0}),
     Assignment("lesson3", 3, "03_door_detection.ipynb", "door and corner detection",
                {"detect_openings": 100.0}),
-    Assignment("lesson4", 4, "04_topomap.ipynb", "the ring map", {"ring_distance": 100.0}),
+    Assignment("lesson4", 4, "04_topomap.ipynb", "the ring map",
+               {"ring_distance": 50.0, "build_ring": 50.0}),
     Assignment("lesson5", 5, "05_planner.ipynb", "the delivery planner",
                {"plan_next": 70.0, "plan_route": 30.0}),
-    Assignment("lesson6", 6, "06_mission.ipynb", "the mission", {"plan_next": 100.0}),
+    Assignment("lesson6", 6, "06_mission.ipynb", "the mission",
+               {"plan_next": 50.0, "next_step": 50.0}),
 )}
 
 _NUMBER = re.compile(r"^0?(\d{1,2})(?=[_\-. ])|lesson[ _-]?0?(\d{1,2})(?!\d)", re.I)
