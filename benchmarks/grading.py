@@ -69,7 +69,7 @@ def one_run(args: argparse.Namespace, jobs: int, setup: Setup) -> dict:
         start = time.monotonic()
         with open(os.devnull, "w") as quiet:
             reports = grade_many(paths, folder / "out", args.seed, jobs=jobs, progress=quiet,
-                                 setup=setup, exercises=tuple(EXERCISES))
+                                 setup=setup, exercises=args.exercises)
         wall = time.monotonic() - start
     finally:
         shutil.rmtree(folder, ignore_errors=True)
@@ -89,13 +89,16 @@ def main() -> int:
     parser.add_argument("--jobs", type=int, default=None)
     parser.add_argument("--seed", default="benchmark")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--exercise", action="append", default=None, metavar="NAME",
+                        help="grade only these exercises (repeat; default: all of them)")
     parser.add_argument("--load", action="store_true",
                         help="keep one core busy with another process while measuring")
     args = parser.parse_args()
     jobs = args.jobs or default_jobs()
     setup = isolation()
     start = time.monotonic()
-    cases = sum(len(hidden_bank(n, args.seed)) for n in EXERCISES)
+    args.exercises = tuple(args.exercise or EXERCISES)
+    cases = sum(len(hidden_bank(n, args.seed)) for n in args.exercises)
     bank_s = time.monotonic() - start
     hog = None
     if args.load:
@@ -108,7 +111,7 @@ def main() -> int:
             hog.terminate()
     rates = sorted(r["rate"] for r in runs)
     print(f"graded {runs[0]['n']} submissions ({cases} hidden cases each, "
-          f"{len(EXERCISES)} exercises) with "
+          f"{len(args.exercises)} exercises) with "
           f"{jobs} jobs on {os.cpu_count()} cores, isolation {setup.level}, "
           f"{'one core loaded' if args.load else 'no extra load'}; load average before: "
           f"{os.getloadavg()[0]:.2f}")

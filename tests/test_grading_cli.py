@@ -55,24 +55,24 @@ def test_a_py_file_that_does_not_say_its_assignment_is_a_usage_error(tmp_path, c
 
 def test_the_assignment_comes_from_the_metadata_then_the_file_name(tmp_path):
     code = (FIXTURES / "correct.py").read_text()
-    named = tmp_path / "04_ring.py"  # lesson 4 by its name: ring_distance only
+    named = tmp_path / "alice_lesson3.py"  # lesson 3 by its name: detect_openings only
     named.write_text(code)
     assert main(["grade", str(named), "--results", str(tmp_path / "a.json")]) == 0
     r = assert_gradescope(tmp_path / "a.json")
     assert r["score"] == 100 and {t["name"].split(":")[0] for t in r["tests"]} == \
-        {"ring_distance"}
-    nb = tmp_path / "04_but_metadata_says_3.ipynb"  # the metadata wins over the name
+        {"detect_openings"}
+    nb = tmp_path / "05_but_metadata_says_3.ipynb"  # the metadata wins over the name
     nb.write_text(notebook_from(code, assignment="lesson3"))
     assert main(["grade", str(nb), "--results", str(tmp_path / "b.json")]) == 0
     r = assert_gradescope(tmp_path / "b.json")
     assert r["extra_data"]["assignment"] == "lesson3" and r["score"] == 100
-    missing = tmp_path / "06_missing.py"  # an exercise of the assignment not there: 0
+    missing = tmp_path / "05_missing.py"  # an exercise of the assignment not there: 0
     missing.write_text("def other():\n    pass\n")
     assert main(["grade", str(missing), "--results", str(tmp_path / "c.json")]) == 0
     r = assert_gradescope(tmp_path / "c.json")
     assert r["score"] == 0 and "not submitted: no function called plan_next" in \
         r["tests"][0]["output"]
-    assert main(["grade", str(missing), "--assignment", "lesson1"]) == 2  # nothing graded
+    assert main(["grade", str(missing), "--assignment", "lesson9"]) == 2  # no such lesson
 
 
 def test_a_notebook_is_graded_from_its_definitions_only(tmp_path):

@@ -207,3 +207,6 @@ def test_instructor_solutions_score_full_marks_with_the_grader(tmp_path):
         assert tests, f"{path.name}: no tests for {mine}"
         lost = [t["name"] for t in tests if t["score"] < t["max_score"]]
         assert lost == [], f"{path.name}: the solution loses points on {lost}"
+        # graded with the default command, on its lesson's assignment: full marks
+        assert results["score"] == 100, (path.name, results["score"])
+        assert results["extra_data"]["assignment"] == f"lesson{int(path.name[:2])}"
