@@ -95,7 +95,15 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=8, help="test seeds per world/direction")
     parser.add_argument("--seconds", type=float, default=60.0, help="simulated s per run")
     parser.add_argument("--tolerance-mm", type=float, default=40.0)
+    parser.add_argument("--worlds", default=",".join(TEST_WORLDS),
+                        help="comma-separated test worlds (default: %(default)s)")
     args = parser.parse_args()
+    worlds = [w.strip() for w in args.worlds.split(",") if w.strip()]
+    if not worlds:
+        parser.error("--worlds needs at least one world name")
+    for w in worlds:
+        if w not in World.shipped():
+            parser.error(f"unknown world {w!r}; shipped worlds: {', '.join(World.shipped())}")
     t0 = time.perf_counter()
     default = WallFollowParams().opening_threshold_counts
 
@@ -121,7 +129,7 @@ def main() -> None:
           f"{TEST_SEED_BASE + args.seeds - 1}, both directions, {args.seconds:g} s each")
     for thr, label in ((chosen, "picked"), (default, "default")):
         totals = {"whole runs": [0, 0, 0], "before the first touch": [0, 0, 0]}
-        for world in TEST_WORLDS:
+        for world in worlds:
             counts = {k: [0, 0, 0] for k in totals}
             for seed in range(TEST_SEED_BASE, TEST_SEED_BASE + args.seeds):
                 for heading in ("cw", "ccw"):
