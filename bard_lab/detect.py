@@ -18,7 +18,13 @@ The definition (the array form :func:`detect_openings` and the streaming form
 - ``rearm`` defaults to ``threshold``: the side wall must come back into view before another
   opening can be reported, so one door or corner gives one detection.
 
-Scoring: a detection is *right* when it lies within ``tolerance_mm`` of travel of the start of
+Scoring: the detector is scored on the readings of the robot *driving*. A turn on the spot
+between two samples (the wheels moved in opposite directions: the robot spun, say at a corner)
+ends one *stretch* of readings and starts the next: the reading before a spin and the one after
+it face different walls, so their difference says nothing about an opening. The detector is run
+afresh (armed, no previous reading) on each stretch (:func:`stretch_starts`,
+:func:`detect_in_stretches`), as the robot's wall follower starts a new detector on each wall.
+A detection is *right* when it lies within ``tolerance_mm`` of travel of the start of
 a true opening (a door or a corner), each true opening matching at most one detection.
 Detections elsewhere (drift, noise) are false positives; unmatched true openings are misses.
 A score with nothing to count is undefined and is ``None`` (not a number): precision with no
@@ -37,7 +43,7 @@ Example:
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from numbers import Real
 from typing import NamedTuple
@@ -51,11 +57,13 @@ __all__ = [
     "OpeningScore",
     "SweepRow",
     "best_threshold",
+    "detect_in_stretches",
     "detect_openings",
     "format_score",
     "match_openings",
     "opening_starts",
     "score_openings",
+    "stretch_starts",
     "sweep_thresholds",
     "travel_mm",
 ]
@@ -173,6 +181,73 @@ def detect_openings(
                 armed = False
         elif values[i] >= again:
             armed = True
+    return found
+
+
+# ---- stretches: the readings between turns on the spot -------------------------------------
+def stretch_starts(wheel_counts: Iterable[tuple[int, int]]) -> list[int]:
+    """Sample indices that start a new stretch: those reached by a turn on the spot.
+
+    Between samples ``i - 1`` and ``i`` the robot turned on the spot when its two wheels moved
+    in opposite directions (it turned more than it drove: a spin at a corner, a search turn),
+    from the encoder counts (left, right) at each sample. A wall follower's wheels both run
+    forward, so following, crossing a door or creeping up to a wall never starts a stretch.
+
+    Example:
+        >>> stretch_starts([(0, 0), (100, 110), (-420, 630), (-320, 730)])
+        [2]
+    """
+    out: list[int] = []
+    prev: tuple[float, float] | None = None
+    for i, pair in enumerate(wheel_counts):
+        try:
+            left, right = pair
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"wheel_counts[{i}] must be a (left, right) pair, got {pair!r}"
+            ) from None
+        now = (_number(f"wheel_counts[{i}][0]", left), _number(f"wheel_counts[{i}][1]", right))
+        if prev is not None and (now[0] - prev[0]) * (now[1] - prev[1]) < 0:
+            out.append(i)
+        prev = now
+    return out
+
+
+def detect_in_stretches(
+    readings: Sequence[float],
+    threshold: float,
+    rearm: float | None = None,
+    starts: Iterable[int] = (),
+    detector: Callable[..., Iterable[int]] | None = None,
+) -> list[int]:
+    """The detector run afresh on each stretch of ``readings``; indices into the whole run.
+
+    ``starts``: sample indices where a new stretch begins (:func:`stretch_starts`); the
+    detector (default :func:`detect_openings`; any function ``(readings, threshold)`` or
+    ``(readings, threshold, rearm)`` returning indices) sees each stretch as a run of its
+    own, so it is armed at its start and its first sample cannot be a detection. With no
+    ``starts`` this is the detector on the whole run.
+
+    Example:
+        >>> detect_in_stretches([900, 880, 300, 290], 250)        # one stretch
+        [2]
+        >>> detect_in_stretches([900, 880, 300, 290], 250, starts=[2])  # spun before sample 2
+        []
+    """
+    values = _readings(readings)
+    run = detect_openings if detector is None else detector
+    cuts = sorted({int(k) for k in starts})
+    for k in cuts:
+        if not 0 <= k <= len(values):
+            raise ValueError(f"stretch start {k} is not a sample index (0..{len(values)})")
+    bounds = [0, *[k for k in cuts if k > 0], len(values)]
+    found: list[int] = []
+    for lo, hi in zip(bounds, bounds[1:], strict=False):
+        if hi <= lo:
+            continue
+        part = values[lo:hi]
+        hits = run(part, threshold) if rearm is None else run(part, threshold, rearm)
+        found.extend(lo + int(i) for i in hits)
     return found
 
 
@@ -415,12 +490,16 @@ def score_openings(
 class LabelledRun:
     """One recorded run for scoring: a side sensor's ``readings`` (counts), the
     ``distance_mm`` travelled at each sample, and ``truth``, the sample indices where true
-    openings start (see :func:`opening_starts`). ``name`` says where it came from."""
+    openings start (see :func:`opening_starts`). ``name`` says where it came from.
+    ``stretches``: sample indices that start a new stretch after a turn on the spot
+    (:func:`stretch_starts`); the detector is run afresh on each (:func:`detect_in_stretches`).
+    """
 
     readings: Sequence[float]
     distance_mm: Sequence[float]
     truth: Sequence[int]
     name: str = ""
+    stretches: Sequence[int] = ()
 
     def __post_init__(self) -> None:
         if len(self.readings) != len(self.distance_mm):
@@ -454,7 +533,7 @@ def sweep_thresholds(
 
     A low threshold reports drift and noise (precision falls); a high one misses the softer
     openings (recall falls). ``rearm`` is passed to :func:`detect_openings` (None: equal to
-    each threshold).
+    each threshold), which is run afresh on each of a run's ``stretches``.
 
     Example:
         >>> run = LabelledRun([300, 290, 100, 300, 280, 30], [0, 5, 10, 15, 20, 25], [2, 5])
@@ -465,7 +544,7 @@ def sweep_thresholds(
     for threshold in thresholds:
         tp = fp = fn = 0
         for run in runs:
-            found = detect_openings(run.readings, threshold, rearm)
+            found = detect_in_stretches(run.readings, threshold, rearm, run.stretches)
             m = match_openings(found, run.truth, tolerance_mm, run.distance_mm)
             tp += len(m.matches)
             fp += len(m.false_positives)

@@ -192,7 +192,10 @@ def plot_trace(trace: Trace, side: str, threshold: float, *, rearm: float | None
     if trace.has_truth:
         kwargs["truth"] = trace.true_openings(side)
         kwargs["truth_spans"] = truth_spans(list(trace.beside(side)))
+    found = detect.detect_in_stretches(trace.side_readings(side).tolist(), threshold, rearm,
+                                       trace.stretch_starts())
     plot_openings(trace.side_readings(side), threshold, t_s=trace.t_s, rearm=rearm,
+                  detected=found,
                   label=f"{i}: {khepera.SENSOR_NAMES[i]}", axes=(axes[1], axes[2]), **kwargs)
     where = trace.meta.get("world") or trace.meta.get("robot")
     fig.suptitle(f"{trace.path or 'trace'} ({where}, {side} side)", fontsize=9)

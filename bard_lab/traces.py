@@ -243,7 +243,14 @@ class Trace:
         :meth:`true_openings`), which would otherwise count as a miss at every threshold."""
         return detect.LabelledRun(
             readings=self.side_readings(side).tolist(), distance_mm=self.travel_mm().tolist(),
-            truth=self.true_openings(side, merge_samples, skip_initial), name=self.path or "")
+            truth=self.true_openings(side, merge_samples, skip_initial), name=self.path or "",
+            stretches=self.stretch_starts())
+
+    def stretch_starts(self) -> list[int]:
+        """Sample indices reached by a turn on the spot (the wheels moved in opposite
+        directions since the sample before), where the detector starts afresh when scored
+        (:func:`bard_lab.detect.stretch_starts`). Works on any trace (encoders only)."""
+        return detect.stretch_starts(self.wheel_counts.tolist())
 
     def _need_truth(self, what: str) -> None:
         if not self.has_truth:
@@ -911,7 +918,9 @@ def _check_header(line: str, number: int, path: str) -> tuple[str, ...]:
 def score_trace(trace: Trace, side: str, threshold: float, tolerance_mm: float,
                 rearm: float | None = None, skip_initial: bool = False) -> dict[str, Any]:
     """Run the opening detector on a simulator trace's ``side`` sensor and score it against the
-    true openings (:func:`bard_lab.detect.match_openings`, distances from the encoders).
+    true openings (:func:`bard_lab.detect.match_openings`, distances from the encoders). The
+    detector runs afresh on each stretch between turns on the spot
+    (:func:`bard_lab.detect.detect_in_stretches`); every detection it makes is scored.
     With ``skip_initial=True`` the opening the robot is already beside at the first sample is
     not counted: it did not start within the recording, and no detection can be at sample 0,
     so it is a miss whatever the detector (data/README.md's figures count it).
@@ -923,7 +932,8 @@ def score_trace(trace: Trace, side: str, threshold: float, tolerance_mm: float,
 
     Example: ``score_trace(load_trace("data/follow_right_bard.csv"), "right", 150, 40)["f1"]``.
     """
-    found = detect.detect_openings(trace.side_readings(side).tolist(), threshold, rearm)
+    found = detect.detect_in_stretches(trace.side_readings(side).tolist(), threshold, rearm,
+                                       trace.stretch_starts())
     truth = trace.true_openings(side, skip_initial=skip_initial)
     m = detect.match_openings(found, truth, tolerance_mm, trace.travel_mm().tolist())
     score = m.score

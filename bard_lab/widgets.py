@@ -85,7 +85,8 @@ class ThresholdTuner(widgets.VBox):
     ``runs`` maps a name to a :class:`bard_lab.detect.LabelledRun` (side readings, distance
     travelled, true opening starts), e.g. from ``trace.labelled_run("right")``; see
     :meth:`from_traces`. ``detector`` is the function to try (default: the kit's
-    :func:`bard_lab.detect.detect_openings`; a student's own works the same way).
+    :func:`bard_lab.detect.detect_openings`; a student's own works the same way). It is run
+    afresh on each stretch between turns on the spot (``run.stretches``), as the scorer does.
 
     The slider moves in ``step`` counts through ``threshold`` (see :func:`grid_slider`), so
     its keys can always come back to the starting value.
@@ -159,7 +160,10 @@ class ThresholdTuner(widgets.VBox):
     def update(self) -> None:
         """Run the detector at the slider's threshold; redraw the scores and the plot."""
         run = self.run
-        self.detected = list(self.detector(list(run.readings), self.threshold.value))
+        # afresh on each stretch between turns on the spot, as the benchmark scores it
+        self.detected = detect.detect_in_stretches(run.readings, self.threshold.value,
+                                                   starts=run.stretches,
+                                                   detector=self.detector)
         self.result = detect.match_openings(self.detected, run.truth, self.tolerance_mm,
                                             run.distance_mm)
         # the plot first, then the scores: a page that shows the new scores has the new plot

@@ -445,32 +445,57 @@ class World:
         """Distance from the point to the nearest wall, mm."""
         return min(seg_point_dist_mm((x_mm, y_mm), a, b) for a, b in self.walls)
 
-    def beside(self, x_mm: float, y_mm: float, heading_deg: float, side: str,
-               range_mm: float) -> str:
-        """What lies beside a robot at this pose on ``side`` ("left"/"right") within ``range_mm``
-        of its body: ``"door:N"``, ``"corner:X"``, ``"wall"`` or ``"none"``.
+    def side_beam(self, x_mm: float, y_mm: float, heading_deg: float, side: str,
+                  range_mm: float) -> tuple[Point, Point, float]:
+        """The side sensor's beam at this pose: its start (the sensor's position on the body,
+        ``khepera.SENSOR_POSES``), its unit direction (the sensor's mounting angle) and its
+        length, mm: from the sensor to the body's edge along the beam, plus ``range_mm`` (the
+        IR model's range is a gap between body and wall).
 
-        Rules (docs/simulator.md): a ray from the centre, square to the heading, ``radius +
-        range_mm`` long. An inside corner's zone (within that reach of the corner point, in the
-        corner's angle) wins first; then the first thing the ray meets: a door's gap span gives
-        the door, a wall gives "wall". If the ray meets nothing and the centre is past the ends
-        of both walls of an outside corner within reach of it, on that side: the corner.
+        Example:
+            >>> (sx, sy), u, length = World.load("bard").side_beam(0, 0, 0, "right", 49.25)
+            >>> (sx, sy), round(u[1], 9), round(length, 2)
+            ((9.5, -23.0), -1.0, 52.06)
         """
         if side not in ("left", "right"):
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
+        pose = khepera.SENSOR_POSES[khepera.LEFT_SIDE if side == "left" else khepera.RIGHT_SIDE]
         h = math.radians(heading_deg)
-        hx, hy = math.cos(h), math.sin(h)
-        u = (-hy, hx) if side == "left" else (hy, -hx)
-        o = (x_mm, y_mm)
-        reach = khepera.RADIUS_MM + range_mm
-        for p, a1, a2, inside in self._corner_zones:
-            if not inside:
-                continue
-            dx, dy = p.at[0] - x_mm, p.at[1] - y_mm
-            if (math.hypot(dx, dy) <= reach and -dx * a1[0] - dy * a1[1] > 0
-                    and -dx * a2[0] - dy * a2[1] > 0 and dx * u[0] + dy * u[1] > 0):
-                return f"corner:{p.name}"
-        best = reach
+        c, s = math.cos(h), math.sin(h)
+        start = (x_mm + c * pose.x_mm - s * pose.y_mm, y_mm + s * pose.x_mm + c * pose.y_mm)
+        a = h + math.radians(pose.angle_deg)
+        u = (math.cos(a), math.sin(a))
+        # from the sensor (inside the body's circle, in the robot frame) out to the body's edge
+        bx, by = pose.x_mm, pose.y_mm
+        ux, uy = math.cos(math.radians(pose.angle_deg)), math.sin(math.radians(pose.angle_deg))
+        along = bx * ux + by * uy
+        inset = -along + math.sqrt(max(0.0, along * along - (bx * bx + by * by)
+                                       + khepera.RADIUS_MM ** 2))
+        return start, u, inset + float(range_mm)
+
+    def beside(self, x_mm: float, y_mm: float, heading_deg: float, side: str,
+               range_mm: float) -> str:
+        """What the side sensor on ``side`` ("left"/"right") faces at this pose, from the
+        world's geometry and the pose only: ``"wall"``, ``"door:N"``, ``"corner:X"`` or
+        ``"none"``.
+
+        The rule (docs/simulator.md, "Ground truth"): the sensor's beam (:meth:`side_beam`:
+        from the sensor, along its mounting angle, reaching ``range_mm`` past the body) is
+        followed to the first thing it meets. A wall: ``"wall"``. A door's gap span (the
+        segment across the door, centre +- width/2): ``"door:N"``, an opening. Nothing: an
+        opening, named after the nearest outside corner whose point is within
+        ``RADIUS_MM + range_mm`` of the robot's centre, on that side (``"corner:X"``), or
+        ``"none"`` if there is none (open floor, not a place). An inside corner is never an
+        opening: its side wall runs on until the wall ahead, so the beam meets a wall there.
+
+        Example:
+            >>> w = World.load("bard")
+            >>> w.beside(500.0, 679.5, 0.0, "right", 49.25), w.beside(620.5, 679.5, 0.0,
+            ...                                                         "right", 49.25)
+            ('wall', 'door:101')
+        """
+        o, u, length = self.side_beam(x_mm, y_mm, heading_deg, side, range_mm)
+        best = length
         what = "none"
         for a, b in self.walls:
             t = ray_hit(o, u, a, b)
@@ -482,14 +507,19 @@ class World:
                 best, what = t, label
         if what != "none":
             return what
-        for p, a1, a2, inside in self._corner_zones:
+        # an opening with no door across the beam: the end of a block face (outside corner)
+        h = math.radians(heading_deg)
+        side_u = (-math.sin(h), math.cos(h)) if side == "left" else (math.sin(h), -math.cos(h))
+        reach = khepera.RADIUS_MM + range_mm
+        nearest, label = reach, "none"
+        for p, _a1, _a2, inside in self._corner_zones:
             if inside:
                 continue
             dx, dy = p.at[0] - x_mm, p.at[1] - y_mm
-            if (math.hypot(dx, dy) <= reach and -dx * a1[0] - dy * a1[1] < 0
-                    and -dx * a2[0] - dy * a2[1] < 0 and dx * u[0] + dy * u[1] > 0):
-                return f"corner:{p.name}"
-        return "none"
+            d = math.hypot(dx, dy)
+            if d <= nearest and dx * side_u[0] + dy * side_u[1] > 0:
+                nearest, label = d, f"corner:{p.name}"
+        return label
 
     def truth_at(self, x_mm: float, y_mm: float, heading_deg: float, range_mm: float) -> Truth:
         """Ground truth for a robot at this pose (see :class:`Truth`)."""

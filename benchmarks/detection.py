@@ -5,17 +5,25 @@
    :func:`bard_lab.detect.sweep_thresholds`; the threshold is the middle of the widest plateau
    of best F1 (:func:`bard_lab.detect.best_threshold`). If no trace is there, fresh recordings
    with the picking seeds are used instead (and the report says so).
-2. Testing: new recordings, never used for picking: new seeds on the default world ("bard"),
-   and a world not used for picking ("bard8"), both directions, noise on. Each is a run of
-   :func:`bard_lab.behaviors.follow_block` (the robot goes round the block, turning the
-   corners); the side sensor's readings are scored against the true door and corner openings
-   from the simulator's ground truth, matched within ``--tolerance-mm`` of travel (the door
-   a run starts at is not counted: it did not start in the run). Scores are given for the
-   whole runs and for the part before the robot first touched a wall (after a touch the
-   robot is usually lost, and what it then "sees" says little about the detector).
+2. Testing: new recordings, never used for picking: new seeds (``--seed-base``) on the default
+   world ("bard"), on worlds not used for picking: "bard8" (eight offices), "tblock" (a
+   T-shaped block, two inside corners) and "lshape" (one inside corner), both directions,
+   noise on (``--worlds`` chooses). Each is a run of :func:`bard_lab.behaviors.follow_block`
+   (the robot goes round the block, turning the corners); the side sensor's readings are
+   scored against the true door and corner openings from the simulator's ground truth
+   (``SimRobot.truth()``: what the side sensor's beam meets, docs/simulator.md; an inside
+   corner is not an opening), matched within ``--tolerance-mm`` of travel (the door a run
+   starts at is not counted: it did not start in the run). The detector runs afresh on each
+   stretch between turns on the spot (:func:`bard_lab.detect.detect_in_stretches`), and
+   every detection it makes that no true opening explains is a false alarm. Scores are given
+   for the whole runs and for the part before the robot first touched a wall (after a touch
+   the robot is usually lost, and what it then "sees" says little about the detector); and,
+   for comparison, for one detector fed the whole run across the spins (not how it is scored:
+   the reading before a spin and the one after it face different walls).
 
-Target: F1 at least 0.98 on the test recordings. Usage:
-``python benchmarks/detection.py [--seeds 8] [--seconds 60] [--tolerance-mm 40]``
+Target: F1 at least 0.98 on every test world. Usage:
+``python benchmarks/detection.py [--seeds 8] [--seed-base 5000] [--seconds 60]
+[--tolerance-mm 40] [--worlds bard,bard8,tblock,lshape]``
 """
 
 from __future__ import annotations
@@ -30,10 +38,12 @@ from bard_lab.behaviors import WallFollowParams, follow_block, side_sensors
 from bard_lab.detect import (
     LabelledRun,
     best_threshold,
+    detect_in_stretches,
     detect_openings,
     format_score,
     match_openings,
     opening_starts,
+    stretch_starts,
     sweep_thresholds,
     travel_mm,
 )
@@ -41,7 +51,7 @@ from bard_lab.sim.world import World
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 THRESHOLDS = list(range(50, 701, 25))
-PICK_WORLD, TEST_WORLDS = "bard", ("bard", "bard8")
+PICK_WORLD, TEST_WORLDS = "bard", ("bard", "bard8", "tblock", "lshape")
 PICK_SEEDS = range(0, 8)
 TEST_SEED_BASE = 5000
 
@@ -65,10 +75,11 @@ def record(world: str, seed: int, heading: str, seconds: float) -> tuple[Labelle
     robot.close()
     sensor, _diagonal = side_sensors(side)
     readings = [s.proximity[sensor] for s in run.samples]
-    distance = travel_mm([s.wheel_counts for s in run.samples])
+    counts = [s.wheel_counts for s in run.samples]
+    distance = travel_mm(counts)
     first_touch = next((i for i, t in enumerate(touched) if t), len(readings))
     return (LabelledRun(readings, distance, opening_starts(labels, skip_initial=True),
-                        f"{world} seed {seed} {heading}"), first_touch)
+                        f"{world} seed {seed} {heading}", stretch_starts(counts)), first_touch)
 
 
 def shipped_runs() -> list[LabelledRun]:
@@ -86,13 +97,16 @@ def shipped_runs() -> list[LabelledRun]:
         # start in the run, and no detection can be at sample 0
         runs.append(trace.labelled_run(side, skip_initial=True))
         runs[-1] = LabelledRun(runs[-1].readings, runs[-1].distance_mm, runs[-1].truth,
-                               os.path.relpath(path, ROOT))
+                               os.path.relpath(path, ROOT), runs[-1].stretches)
     return runs
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=8, help="test seeds per world/direction")
+    parser.add_argument("--seed-base", type=int, default=TEST_SEED_BASE,
+                        help="first test seed (default %(default)s); the picking seeds are "
+                             f"{PICK_SEEDS.start}..{PICK_SEEDS.stop - 1}")
     parser.add_argument("--seconds", type=float, default=60.0, help="simulated s per run")
     parser.add_argument("--tolerance-mm", type=float, default=40.0)
     parser.add_argument("--worlds", default=",".join(TEST_WORLDS),
@@ -125,19 +139,28 @@ def main() -> None:
               f"missed {row.missed}){mark}")
     print(f"picked threshold {chosen:g} counts (the behaviours' default is {default:g})")
 
-    print(f"\ntesting on fresh recordings: seeds {TEST_SEED_BASE}..."
-          f"{TEST_SEED_BASE + args.seeds - 1}, both directions, {args.seconds:g} s each")
+    if args.seeds < 1:
+        parser.error("--seeds must be at least 1")
+    seeds = range(args.seed_base, args.seed_base + args.seeds)
+    if set(seeds) & set(PICK_SEEDS):
+        parser.error(f"test seeds {seeds.start}..{seeds.stop - 1} overlap the picking seeds "
+                     f"{PICK_SEEDS.start}..{PICK_SEEDS.stop - 1}")
+    print(f"\ntesting on fresh recordings: seeds {seeds.start}...{seeds.stop - 1}, both "
+          f"directions, {args.seconds:g} s each, worlds {', '.join(worlds)}")
+    parts = ("whole runs", "before the first touch", "one detector across the spins")
     for thr, label in ((chosen, "picked"), (default, "default")):
-        totals = {"whole runs": [0, 0, 0], "before the first touch": [0, 0, 0]}
+        totals = {k: [0, 0, 0] for k in parts}
         for world in worlds:
-            counts = {k: [0, 0, 0] for k in totals}
-            for seed in range(TEST_SEED_BASE, TEST_SEED_BASE + args.seeds):
+            counts = {k: [0, 0, 0] for k in parts}
+            for seed in seeds:
                 for heading in ("cw", "ccw"):
                     run, cut = _cache(world, seed, heading, args.seconds)
-                    found = detect_openings(run.readings, thr)
-                    for part, end in (("whole runs", len(run.readings)),
-                                      ("before the first touch", cut)):
-                        m = match_openings([i for i in found if i < end],
+                    found = detect_in_stretches(run.readings, thr, starts=run.stretches)
+                    plain = detect_openings(run.readings, thr)
+                    for part, end, dets in ((parts[0], len(run.readings), found),
+                                            (parts[1], cut, found),
+                                            (parts[2], len(run.readings), plain)):
+                        m = match_openings([i for i in dets if i < end],
                                            [i for i in run.truth if i < end],
                                            args.tolerance_mm, run.distance_mm)
                         c = counts[part]
@@ -149,12 +172,14 @@ def main() -> None:
                 print(f"  threshold {thr:g} ({label}) on {world}, {part}: precision {p}, "
                       f"recall {r}, F1 {f}  (tp {tp}, fp {fp}, missed {fn})")
                 totals[part] = [a + b for a, b in zip(totals[part], (tp, fp, fn), strict=True)]
+            f_world = _prf(*counts[parts[0]])[2]
+            verdict = "meets" if f_world is not None and f_world >= 0.98 else "MISSES"
+            print(f"  threshold {thr:g} ({label}) on {world}: F1 {format_score(f_world)} -> "
+                  f"{verdict} the 0.98 target")
         for part, (tp, fp, fn) in totals.items():
             f = _prf(tp, fp, fn)[2]
-            verdict = "meets" if f is not None and f >= 0.98 else "MISSES"
-            print(f"  threshold {thr:g} ({label}) overall, {part}: F1 {format_score(f)} -> "
-                  f"{verdict} "
-                  "the 0.98 target")
+            print(f"  threshold {thr:g} ({label}) overall, {part}: F1 {format_score(f)}  "
+                  f"(tp {tp}, fp {fp}, missed {fn})")
     print(f"({time.perf_counter() - t0:.1f} s)")
 
 
