@@ -588,6 +588,10 @@ def test_wall_following_traces_report_the_places_in_order(name: str, heading: st
 
 def test_lshape_trace_meets_the_inside_corner() -> None:
     trace = load_trace(REPO / "data" / "follow_right_lshape.csv")
-    assert "corner:B" in set(trace.beside("right"))        # B is the inside corner
+    # B is the inside corner: its side wall runs on to the wall ahead, so the truth never
+    # shows it as an opening (docs/simulator.md); the outside corners are there
+    assert "corner:B" not in set(trace.beside("right"))
+    outside = {"corner:A", "corner:C", "corner:D", "corner:E", "corner:F"}
+    assert outside <= set(trace.beside("right"))
     assert "inside_corner" in trace.end["places"]          # and the follower turned there
     assert trace["contact"].sum() <= 3                     # brushes the walls there, at most

@@ -188,12 +188,10 @@ def test_truth_inside_corner_in_lshape():
     world = World.load("lshape")
     bx, by = world.place("B").at
     x = bx + khepera.RADIUS_MM + FOLLOW_GAP_MM  # following the inside face A-B clockwise
-    # heading south along the inside face, the corner B ahead on the right
-    t = world.truth_at(x, by + 40.0, 270.0, RANGE_MM)
-    assert t.right == "corner:B"
-    # further up the same face it is just a wall
-    t = world.truth_at(x, by + 180.0, 270.0, RANGE_MM)
-    assert t.right == "wall"
+    # heading south along the inside face up to the corner B (the wall ahead): the side wall
+    # runs on until the wall ahead, so the side sensor meets a wall all the way: no opening
+    for dy in (180.0, 100.0, 60.0, 40.0, khepera.RADIUS_MM + FOLLOW_GAP_MM):
+        assert world.truth_at(x, by + dy, 270.0, RANGE_MM).right == "wall", dy
     # turned at B and following the next face east: the wall, then office 102's door
     y = by + khepera.RADIUS_MM + FOLLOW_GAP_MM
     door = world.place(102).door
