@@ -97,10 +97,20 @@ TRACES = (
          "--robot sim --behavior follow-wall --side right --world lshape --seed 0 "
          "--seconds 120",
          "An L-shaped block: outside corners, and an inside corner (B) where a wall comes up "
-         "ahead instead of ending. The wall follower reports every place in order, but the "
-         "side reading does not fall at an inside corner (the front sensors find it), so the "
-         "detector misses B each lap and its recall is lower here. In this recording the "
-         "robot does not touch a wall (`contact` 0)."),
+         "ahead instead of ending. The wall follower reports every place in order. At an "
+         "inside corner the side wall runs on to the wall ahead, so the side reading does not "
+         "fall and the truth shows no opening there (`beside_right` stays `wall`): the front "
+         "sensors find B, not the opening detector."),
+    Spec("follow_left_tblock.csv",
+         "--robot sim --behavior follow-wall --side left --world tblock --seed 0 "
+         "--seconds 150",
+         "A T-shaped block followed counter-clockwise (the block on the left, sensor prox0) "
+         "for 150 s, two laps: two inside corners (C and F) each lap. At each the robot creeps up to the wall "
+         "ahead and spins on the spot to the right; the left reading is lower after the spin "
+         "(the new wall is a little further than the old one was), a fall that one detector "
+         "fed across the spin would report. The scorer runs the detector afresh after each "
+         "turn on the spot (`Trace.stretch_starts()`), so the figures count only falls "
+         "within a stretch."),
     Spec("ir_sweep_front.csv",
          "--robot sim --behavior manual --side right --world data/worlds/calibration_wall.json "
          "--seed 0 --seconds 7 --pose 28.5 500 180 --speed -1 -1 --period 0.02",

@@ -574,7 +574,8 @@ def ring_kinds(world, heading: str) -> list[str]:
 @pytest.mark.parametrize(("name", "heading"), [("follow_right_bard.csv", "cw"),
                                                ("follow_left_bard.csv", "ccw"),
                                                ("follow_right_bard8.csv", "cw"),
-                                               ("follow_right_lshape.csv", "cw")])
+                                               ("follow_right_lshape.csv", "cw"),
+                                               ("follow_left_tblock.csv", "ccw")])
 def test_wall_following_traces_report_the_places_in_order(name: str, heading: str) -> None:
     from bard_lab.sim import World
 
@@ -595,3 +596,33 @@ def test_lshape_trace_meets_the_inside_corner() -> None:
     assert outside <= set(trace.beside("right"))
     assert "inside_corner" in trace.end["places"]          # and the follower turned there
     assert trace["contact"].sum() <= 3                     # brushes the walls there, at most
+
+
+def test_tblock_trace_inside_corners_are_no_openings_and_their_spins_start_stretches() -> None:
+    from bard_lab.detect import detect_openings, match_openings
+    from bard_lab.traces import score_trace
+
+    trace = load_trace(REPO / "data" / "follow_left_tblock.csv")
+    labels = set(trace.beside("left"))
+    assert "corner:C" not in labels and "corner:F" not in labels      # the inside corners
+    assert {"corner:A", "corner:B", "corner:D", "corner:E"} <= labels  # outside ones are
+    starts = trace.stretch_starts()
+    side = trace.side_readings("left").astype(int)
+    # at every inside corner the robot spun to the right (left wheel forward, right back)
+    spins = [i for i in starts
+             if np.diff(trace.wheel_counts[i - 1:i + 1], axis=0)[0, 0] > 0]
+    inside = trace.end["places"].count("inside_corner")
+    assert len(spins) >= inside >= 4
+    # a drop larger than the threshold across a spin is there in the readings ...
+    threshold = 275
+    across = [i for i in starts if side[i - 1] - side[i] > threshold]
+    assert across
+    # ... and one detector fed across the spins would report it, with no opening to explain
+    # it; the scorer, afresh on each stretch, does not
+    truth = trace.true_openings("left", skip_initial=True)
+    plain = match_openings(detect_openings(side.tolist(), threshold), truth, 40,
+                           trace.travel_mm().tolist())
+    scored = score_trace(trace, "left", threshold, 40, skip_initial=True)
+    assert set(across) <= set(detect_openings(side.tolist(), threshold))
+    assert not set(across) & set(scored["indices"])
+    assert len(plain.false_positives) == scored["detected"] - scored["matched"] + len(across)
