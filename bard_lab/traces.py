@@ -79,8 +79,8 @@ UNITS: dict[str, str] = {
     "x_mm": "true x of the robot centre, mm (simulator only)",
     "y_mm": "true y of the robot centre, mm (simulator only)",
     "heading_deg": "true heading, degrees counter-clockwise from +x (simulator only)",
-    "beside_left": "what is really beside the robot on its left: wall, none, door:<office>, "
-                   "corner:<name> (simulator only)",
+    "beside_left": "what the left side sensor's beam meets: wall, door:<office> or "
+                   "corner:<name> (an opening), none (nothing, not a place); simulator only",
     "beside_right": "the same on the right (simulator only)",
     "office": "office whose floor the robot is on, empty if none (simulator only)",
     "contact": "1 if the robot touches a wall, else 0 (simulator only)",

@@ -105,8 +105,9 @@ TRACES = (
          "--robot sim --behavior follow-wall --side left --world tblock --seed 0 "
          "--seconds 150",
          "A T-shaped block followed counter-clockwise (the block on the left, sensor prox0) "
-         "for 150 s, two laps: two inside corners (C and F) each lap. At each the robot creeps up to the wall "
-         "ahead and spins on the spot to the right; the left reading is lower after the spin "
+         "for 150 s, two laps: two inside corners (C and F) each lap. At each the robot "
+         "creeps up to the wall ahead and spins on the spot to the right; the left reading "
+         "is lower after the spin "
          "(the new wall is a little further than the old one was), a fall that one detector "
          "fed across the spin would report. The scorer runs the detector afresh after each "
          "turn on the spot (`Trace.stretch_starts()`), so the figures count only falls "
