@@ -95,6 +95,7 @@ def main() -> int:
                         help="keep one core busy with another process while measuring")
     args = parser.parse_args()
     jobs = args.jobs or default_jobs()
+    load_before = os.getloadavg()[0]
     setup = isolation()
     start = time.monotonic()
     args.exercises = tuple(args.exercise or EXERCISES)
@@ -114,7 +115,7 @@ def main() -> int:
           f"{len(args.exercises)} exercises) with "
           f"{jobs} jobs on {os.cpu_count()} cores, isolation {setup.level}, "
           f"{'one core loaded' if args.load else 'no extra load'}; load average before: "
-          f"{os.getloadavg()[0]:.2f}")
+          f"{load_before:.2f}, after: {os.getloadavg()[0]:.2f}")
     print(f"bank generation: {bank_s:.2f} s (once)")
     for k, r in enumerate(runs, start=1):
         print(f"run {k}: {r['wall']:.1f} s wall -> {r['rate']:.0f} submissions per minute; CPU "

@@ -131,7 +131,7 @@ def test_the_worker_is_another_process_and_as_root_another_user(box):
 
 def test_resource_limits_and_an_empty_private_folder(box):
     values = value(call(box, "limits"))
-    assert values == [768 * 1024 * 1024, 64, 1024 * 1024, 16, 60]
+    assert values == [512 * 1024 * 1024, 64, 1024 * 1024, 16, 60]
     cwd, listing = value(call(box, "folder"))
     assert listing == [] and cwd != os.getcwd()
 

@@ -34,8 +34,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "DIR/pass_rates.csv")
     parser.add_argument("--jobs", type=int, default=None,
                         help="submissions graded in parallel (default: 2 per core, at most 4)")
-    parser.add_argument("--time-limit", type=float, default=1.0, metavar="SECONDS",
-                        help="per-case CPU time limit (default 1 s)")
+    parser.add_argument("--time-limit", type=float, default=0.5, metavar="SECONDS",
+                        help="per-case CPU time limit (default 0.5 s; correct code needs ms)")
     parser.add_argument("--min-isolation", choices=("sealed", "separated"), default="sealed",
                         help="refuse to grade below this isolation level (default sealed; "
                              "the Gradescope bundle uses separated, as each submission has "

@@ -76,7 +76,7 @@ chmod -R go-rwx "$root/submission" 2>/dev/null
 rm -f "$results"
 cd "$root" || exit 0
 "$python" -m bard_lab.grading grade --bank "$root/source/bank" "$root/submission" \\
-    --results "$results" --time-limit "${BARD_LAB_TIME_LIMIT:-1}" \\
+    --results "$results" --time-limit "${BARD_LAB_TIME_LIMIT:-0.5}" \\
     --min-isolation "${BARD_LAB_MIN_ISOLATION:-separated}" EXERCISE_OPTIONS
 if [ ! -s "$results" ]; then
     cat > "$results" <<'JSON'

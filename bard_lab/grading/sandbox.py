@@ -49,19 +49,19 @@ POLL_S = 0.02
 class Limits:
     """Limits of every worker: CPU seconds (``*_cpu_s``), wall backstops, sizes, counts."""
 
-    case_cpu_s: float = 1.0
+    case_cpu_s: float = 0.5
     load_cpu_s: float = 10.0
     exercise_cpu_s: float = 20.0  # CPU time for all of one exercise's cases
     cpu_s: int = 60  # RLIMIT_CPU of one worker process
-    as_mb: int = 768
+    as_mb: int = 512
     fsize_mb: int = 1
     nofile: int = 64
     nproc: int = 16  # threads: new processes are refused by the seccomp filter
     max_timeouts: int = 3
     max_crashes: int = 5  # crashes and MemoryErrors in one exercise
     shrink_s: float = 2.0  # wall time for shrinking one group's visible counterexample
-    wall_factor: float = 5.0  # wall backstop = wall_factor * CPU limit + wall_extra_s
-    wall_extra_s: float = 2.0
+    wall_factor: float = 2.0  # wall backstop = wall_factor * CPU limit + wall_extra_s
+    wall_extra_s: float = 0.5
 
     def wall(self, cpu_s: float) -> float:
         """The wall-clock backstop for a CPU budget of ``cpu_s``."""
@@ -187,7 +187,7 @@ class Zygote:
             self._ctl = None
         if started is None:
             return
-        self.cpu_s += Sandbox._cpu_of(started.pid)
+        self.cpu_s += Sandbox._cpu_of(started.pid, children=False)  # its workers are counted
         for pid in (started.proc.pid, started.pid):
             try:
                 os.kill(pid, signal.SIGKILL)
@@ -314,13 +314,14 @@ class Sandbox:
         return self._cpu_of(self._started.pid) if self._started is not None else 0.0
 
     @staticmethod
-    def _cpu_of(pid: int) -> float:
+    def _cpu_of(pid: int, children: bool = True) -> float:
+        """CPU seconds of ``pid`` (with its waited-for children's unless ``children=False``)."""
         try:
             with open(f"/proc/{pid}/stat", "rb") as f:
                 fields = f.read().rsplit(b")", 1)[1].split()
         except (OSError, IndexError, AttributeError):
             return 0.0
-        return sum(int(x) for x in fields[11:15]) * TICK_S
+        return sum(int(x) for x in fields[11:15 if children else 13]) * TICK_S
 
     # -- channel --
     def _send(self, payload: bytes, deadline: float) -> bool:
