@@ -58,7 +58,7 @@ def fit_distance_curve(
     if len(readings) != len(distances_mm):
         raise ValueError(f"readings has {len(readings)} values but distances_mm has "
                          f"{len(distances_mm)}: they must pair up")
-    xs, ds = [], []
+    xs, ds, used = [], [], set()
     for k, (r, d) in enumerate(zip(readings, distances_mm, strict=True)):
         reading = _value(r, f"readings[{k}]")
         if not 0 <= reading <= MAX_READING:
@@ -69,13 +69,16 @@ def fit_distance_curve(
         if 0 < reading < MAX_READING:
             xs.append(math.log(reading))
             ds.append(distance)
+            used.add(reading)
     if len(xs) < 2:
         raise ValueError(f"only {len(xs)} pair(s) with a reading strictly between 0 and "
                          f"{MAX_READING}: the fit needs at least 2")
+    # equal readings are checked as readings: the spread of their logarithms may come out a
+    # rounding error above 0 (Python 3.12's sum() rounds differently from 3.11's)
+    if len(used) == 1:
+        raise ValueError("all the readings used are equal: there is no slope to fit")
     mx, md = sum(xs) / len(xs), sum(ds) / len(ds)
     sxx = sum((x - mx) ** 2 for x in xs)
-    if sxx == 0:
-        raise ValueError("all the readings used are equal: there is no slope to fit")
     b_mm = sum((x - mx) * (d - md) for x, d in zip(xs, ds, strict=True)) / sxx
     return md - b_mm * mx, b_mm
 
