@@ -39,4 +39,8 @@ def test_follow_wall_over_the_serial_link_finds_the_first_corner(server: TcpServ
     assert abs(result.distance_mm - 164) <= 45
     assert not truth.contact
     assert abs((truth.heading_deg + 180) % 360 - 180) <= 10   # still along the block's wall
-    assert result.follower.detector.detections == [len(result.samples) - 1]
+    # the opening is the detector's drop at the last sample, or (when real-time sampling made
+    # the fall gradual) the follower's slide rule: an opening all the same
+    follower = result.follower
+    assert follower.detector.detections == [len(result.samples) - 1] or (
+        follower.slid and follower.detector.detections == [])

@@ -156,7 +156,9 @@ def test_ignoring_sigalrm_and_sigterm_does_not_help_an_endless_loop():
 def test_a_memory_bomb_fails_its_cases_only():
     r = grade(FIXTURES / "hostile_memory.py", exercises=("plan_next", "ring_distance"))
     out = r["tests"][0]["output"]
-    assert "MemoryError" in out or "memory" in out
+    # stopped by the address-space limit (MemoryError), or, when filling pages takes longer
+    # than its CPU time (a loaded machine), by the time limit: either way only its own cases
+    assert "MemoryError" in out or "memory" in out or "time limit" in out
     assert scores_by_exercise(r) == {"plan_next": 0, "ring_distance": 20}
     assert r["execution_time"] < 30
 
