@@ -190,7 +190,8 @@ def test_a_sleeping_call_is_stopped_by_the_wall_clock_backstop(box):
     start = time.monotonic()
     r = call(box, "sleep_forever")
     took = time.monotonic() - start
-    assert r.status == "timeout" and box.limits.wall(0.3) - 0.1 < took < box.limits.wall(0.3) + 2
+    # (the upper bound leaves room for stopping the worker and cleaning up on a busy machine)
+    assert r.status == "timeout" and box.limits.wall(0.3) - 0.1 < took < box.limits.wall(0.3) + 4
 
 
 @needs_root

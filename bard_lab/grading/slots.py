@@ -178,21 +178,31 @@ def remove_files_of(uid: int, folders: tuple[str, ...] = SHARED_FOLDERS) -> int:
     removed = 0
     for folder in folders:
         for top, dirs, files in os.walk(folder, followlinks=False):
+            descend = []
             for name in list(dirs) + files:
                 path = os.path.join(top, name)
                 try:
                     info = os.lstat(path)
                     if info.st_uid != uid:
+                        if name in dirs and _writable_by_others(info):
+                            descend.append(name)
                         continue
                     if stat.S_ISDIR(info.st_mode):
                         shutil.rmtree(path, ignore_errors=True)
-                        dirs.remove(name)
                     else:
                         os.unlink(path)
                     removed += 1
                 except (OSError, ValueError):
                     pass
+            dirs[:] = descend
     return removed
+
+
+def _writable_by_others(info: os.stat_result) -> bool:
+    """Whether a folder not owned by a worker uid could still hold its files: only a folder
+    anyone (or group nogroup) may write in. Others (a venv, a build tree) are not walked."""
+    return stat.S_ISDIR(info.st_mode) and bool(
+        info.st_mode & 0o002 or (info.st_gid == NOGROUP_GID and info.st_mode & 0o020))
 
 
 def ipc_objects_of(uid: int) -> list[tuple[str, int]]:
@@ -233,12 +243,19 @@ def leftovers_of(uid: int) -> dict[str, list]:
     files = []
     for folder in SHARED_FOLDERS:
         for top, dirs, names in os.walk(folder, followlinks=False):
+            descend = []
             for name in dirs + names:
                 path = os.path.join(top, name)
                 try:
-                    if os.lstat(path).st_uid == uid:
-                        files.append(path)
+                    info = os.lstat(path)
                 except OSError:
-                    pass
+                    continue
+                if info.st_uid == uid:
+                    files.append(path)
+                    if name in dirs:
+                        descend.append(name)
+                elif name in dirs and _writable_by_others(info):
+                    descend.append(name)
+            dirs[:] = descend
     return {"processes": [pid for pid, _p, _s, u in proc_entries() if u == uid],
             "files": files, "ipc": ipc_objects_of(uid)}
